@@ -1,0 +1,61 @@
+# The turbine of the source paper (Tables I-III), in the ROS 2 parameter-file format:
+#   ros2 run wt_drivetrain drivetrain_node --ros-args --params-file config/paper.yaml
+# Units are SI unless the comment says otherwise (angles in degrees, rotor speed in rpm,
+# as the paper tables them).  Every key is validated at load (wt_drivetrain.params).
+/**:
+  ros__parameters:
+    rotor:                              # Table I
+      n_blades: 3                       # [-]      N
+      diameter: 56.0                    # [m]      D
+      hub_radius: 1.5                   # [m]      blade root radius; NOT in the paper (assumed)
+      root_chord: 3.3                   # [m]      c_r
+      tip_chord: 0.9                    # [m]      c_t
+      twist: 10.0                       # [deg]    beta, linear twist root-to-tip
+      air_density: 1.225                # [kg/m^3] rho; NOT in the paper (ISA sea level)
+      airfoil: naca4412                 # built-in polar (or a path to a polar CSV)
+    operating:                          # Table I
+      wind_speed: 6.0                   # [m/s]    W
+      rotor_speed: 18.0                 # [rpm]    omega
+      pitch: 2.0                        # [deg]    theta
+    drivetrain:                         # Table II
+      model: kinematic                  # 'paper' (matrix as published) | 'kinematic' (ring fixed)
+      n_planets: 3                      # [-]
+      inertia_hub: 4.18e+6              # [kg*m^2] J1
+      inertia_carrier: 57.72            # [kg*m^2] J2
+      planet_mass: 57.79                # [kg]     m3
+      inertia_planet: 1.12              # [kg*m^2] J3
+      inertia_sun: 0.86                 # [kg*m^2] J4
+      inertia_gear1: 14.32              # [kg*m^2] J5
+      inertia_gear2: 1.62               # [kg*m^2] J6
+      inertia_gear3: 0.20               # [kg*m^2] J7
+      inertia_generator: 93.22          # [kg*m^2] J8
+      stiffness_lss: 7.19e+7            # [N*m/rad] C1 low-speed shaft
+      stiffness_internal: 1.40e+7       # [N*m/rad] C2 internal shaft
+      stiffness_hss: 0.15e+7            # [N*m/rad] C3 high-speed shaft
+      mesh_stiffness_planetary: 0.73e+8 # [N/m]    Cg1
+      mesh_stiffness_stage2: 2.02e+9    # [N/m]    Cg2
+      mesh_stiffness_stage3: 0.11e+8    # [N/m]    Cg3
+      radius_carrier: 0.270             # [m]      rC1
+      radius_planet: 0.160              # [m]      r3
+      radius_sun: 0.110                 # [m]      r4
+      radius_gear1: 0.290               # [m]      r5
+      radius_gear2_stage2: 0.095        # [m]      r61
+      radius_gear2_stage3: 0.185        # [m]      r62
+      radius_gear3: 0.080               # [m]      r7
+      pressure_angle: 20.0              # [deg]    alpha
+      modal_damping_ratio: 0.0          # [-]      none in the paper
+      rayleigh_alpha: 0.0               # [1/s]
+      rayleigh_beta: 0.0                # [s]
+    generator:                          # Table III
+      stator_resistance: 0.001164       # [ohm]    Rs
+      rotor_resistance: 0.00131         # [ohm]    Rr
+      magnetizing_reactance: 0.941      # [ohm]    Xm
+      rotor_leakage_reactance: 0.0237   # [ohm]    Xr
+      stator_leakage_reactance: 0.022   # [ohm]    Xs
+      voltage: 380.0                    # [V]      U
+      voltage_kind: line_rms            # U is line-to-line RMS
+      grid_frequency: 50.0              # [Hz]     f_net
+      pole_pairs: 2                     # [-]      p
+    simulation:
+      step: 0.001                       # [s]      coupling step
+      duration: 30.0                    # [s]

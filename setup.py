@@ -1,0 +1,55 @@
+"""ament_python package definition for wt_drivetrain.
+
+`colcon build` (or `ros2 run` on a real Jazzy install) relies on three things here:
+the resource marker and package.xml under share/, and console scripts installed to
+lib/wt_drivetrain (set in setup.cfg), which is where `ros2 run wt_drivetrain <exe>` looks.
+"""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "wt_drivetrain"
+
+# Executables: `ros2 run wt_drivetrain <name>`.  The CLI is also exposed under its own name.
+EXECUTABLES = {
+    "wt-drivetrain": "wt_drivetrain.cli:main",
+}
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*"]),
+    package_data={PACKAGE: ["data/*.csv"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
+    ],
+    python_requires=">=3.10",
+    # Only PyPI-installable, non-ROS libraries here: on a real Jazzy install rclpy and the
+    # message packages come from apt (package.xml), so they live in the [ros] extra.
+    install_requires=[
+        "numpy>=1.24",
+        "scipy>=1.10",
+        "PyYAML>=6",
+        "matplotlib>=3.7",
+        "tqdm>=4.60",
+        "numba>=0.59",
+    ],
+    extras_require={
+        "ros": [
+            "ros-jazzy-rclpy",
+            "ros-jazzy-common-interfaces",
+            "ros-jazzy-rmw-fastrtps-cpp",
+            "ros-jazzy-rosgraph-msgs",
+        ],
+        "dev": ["pytest>=7", "colcon-common-extensions"],
+    },
+    zip_safe=True,
+    maintainer="wt_drivetrain developers",
+    maintainer_email="wt-drivetrain@example.org",
+    description="Wind-turbine drive-train torsional oscillation simulator (ROS 2 Jazzy).",
+    license="Apache-2.0",
+    entry_points={"console_scripts": [f"{k} = {v}" for k, v in EXECUTABLES.items()]},
+)

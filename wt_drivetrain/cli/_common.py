@@ -1,0 +1,51 @@
+"""Helpers shared by the CLI commands."""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from ..params import Config, load_config
+
+
+def add_config_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("config", type=Path, help="ROS 2 parameter file, e.g. config/paper.yaml")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a parameter, e.g. --set drivetrain.model=paper (YAML value)")
+
+
+def config_from_args(args: argparse.Namespace) -> Config:
+    import yaml
+
+    from . import UsageError
+
+    overrides = {}
+    for item in args.overrides:
+        if "=" not in item:
+            raise UsageError(f"--set {item!r}: expected KEY=VALUE, e.g. simulation.step=0.0005")
+        key, value = item.split("=", 1)
+        overrides[key.strip()] = yaml.safe_load(value)
+    return load_config(args.config, overrides)
+
+
+def _clean(obj: Any) -> Any:
+    """JSON-safe: numpy scalars/arrays to Python, NaN/inf to None (JSON has no NaN)."""
+    import numpy as np
+
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _clean(obj.tolist())
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def print_json(obj: Any) -> None:
+    print(json.dumps(_clean(obj), indent=2))

@@ -1,0 +1,1 @@
+from .contract import *  # noqa: F401,F403
