@@ -74,3 +74,14 @@ def test_overrides_and_ros_parameter_roundtrip(paper_yaml):
     assert "drivetrain.inertia_hub" in flat
     assert config_from_ros_parameters({**flat, "use_sim_time": True}) == c
     assert all(not (isinstance(v, float) and math.isnan(v)) for v in flat.values())
+
+
+def test_overlay_files_override_in_order(tmp_path, paper_yaml):
+    overlay = tmp_path / "overlay.yaml"
+    overlay.write_text("/**:\n  ros__parameters:\n    generator: {pole_pairs: 5}\n    simulation: {step: 0.002}\n")
+    c = load_config([paper_yaml, overlay])
+    assert c.generator.pole_pairs == 5 and c.simulation.step == 0.002
+    assert c.generator.voltage == 380.0  # untouched keys keep the base file's value
+    overlay.write_text("/**:\n  ros__parameters:\n    generator: {pole_pairs: 0}\n")
+    with pytest.raises(ConfigError, match=r"overlay.yaml.*generator.pole_pairs = 0"):
+        load_config([paper_yaml, overlay])

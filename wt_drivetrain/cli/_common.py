@@ -11,7 +11,8 @@ from ..params import Config, load_config
 
 
 def add_config_argument(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("config", type=Path, help="ROS 2 parameter file, e.g. config/paper.yaml")
+    parser.add_argument("config", type=Path, nargs="+",
+                        help="ROS 2 parameter file(s), e.g. config/paper.yaml; later files override earlier")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="override a parameter, e.g. --set drivetrain.model=paper (YAML value)")
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import yaml
 
@@ -79,9 +79,7 @@ def config_from_mapping(mapping: Mapping[str, Any], where: str = "") -> Config:
     return build(Config, mapping, where)
 
 
-def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Config:
-    """Load and validate a ROS 2 parameter file; ``overrides`` are dotted keys, e.g. {'simulation.step': 5e-4}."""
-    path = Path(path)
+def _read_parameter_file(path: Path) -> dict[str, Any]:
     try:
         text = path.read_text()
     except OSError as exc:
@@ -90,13 +88,32 @@ def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) ->
         doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
-    mapping = _parameters_section(doc, str(path))
+    return _parameters_section(doc, str(path))
+
+
+def load_config(
+    paths: str | Path | Sequence[str | Path], overrides: Mapping[str, Any] | None = None
+) -> Config:
+    """Load and validate one or several ROS 2 parameter files.
+
+    Later files override earlier ones key by key, as several ``--params-file`` arguments do in ROS 2
+    (e.g. ``[config/paper.yaml, config/generating.yaml]``); ``overrides`` are dotted keys applied last,
+    e.g. ``{'simulation.step': 5e-4}``.  Errors name the last file given and the offending key.
+    """
+    if isinstance(paths, (str, Path)):
+        paths = [paths]
+    paths = [Path(p) for p in paths]
+    if not paths:
+        raise ConfigError("no config file given")
+    mapping: dict[str, Any] = {}
+    for path in paths:
+        mapping = _deep_merge(mapping, _read_parameter_file(path))
     if overrides:
         mapping = _deep_merge(mapping, unflatten(dict(overrides)))
     try:
         return config_from_mapping(mapping)
     except ConfigError as exc:
-        raise ConfigError(f"{path}: {exc}") from None
+        raise ConfigError(f"{', '.join(str(p) for p in paths)}: {exc}") from None
 
 
 def config_from_ros_parameters(flat: Mapping[str, Any]) -> Config:
