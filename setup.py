@@ -36,6 +36,9 @@ setup(
         "matplotlib>=3.7",
         "tqdm>=4.60",
         "numba>=0.59",
+        "mcap>=1.1",
+        "mcap-ros2-support>=0.5",
+        "rosbags>=0.10",
     ],
     extras_require={
         "ros": [

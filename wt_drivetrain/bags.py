@@ -1,0 +1,234 @@
+"""MCAP bags in the rosbag2 layout (profile ``ros2``, ``ros2msg`` schemas, ``cdr`` messages).
+
+Written with the PyPI ``mcap`` writer (chunked, zstd, message indexes, summary with statistics);
+messages are either CDR bytes straight from rclpy (:meth:`BagWriter.write_raw`, the recorder) or
+dicts encoded by ``mcap_ros2`` (:meth:`BagWriter.write`, the in-process solver).  A standalone
+``.mcap`` file plays with ``ros2 bag play`` (rosbag2_storage_mcap) and opens in Foxglove.
+
+Reading is tolerant: a file cut short by SIGKILL (no summary, last chunk incomplete) is read with the
+streaming reader up to the last complete record, and the result says how much was recovered.
+"""
+from __future__ import annotations
+
+import os
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, BinaryIO, Iterable, Iterator
+
+from . import schema
+
+#: rosbag2 metadata-version-9 QoS text (strings as ``rmw_qos_*_policy_to_str``), infinite durations
+_INF = {"sec": 9223372036, "nsec": 854775807}
+
+
+def qos_yaml(*, reliability: str = "reliable", durability: str = "volatile", depth: int = 100,
+             history: str = "keep_last") -> str:
+    """The ``offered_qos_profiles`` channel metadata rosbag2 uses to re-create publishers on playback."""
+    import yaml
+
+    profile = {
+        "history": history, "depth": depth, "reliability": reliability, "durability": durability,
+        "deadline": dict(_INF), "lifespan": dict(_INF), "liveliness": "automatic",
+        "liveliness_lease_duration": dict(_INF), "avoid_ros_namespace_conventions": False,
+    }
+    return yaml.safe_dump([profile], sort_keys=False)
+
+
+class BagError(ValueError):
+    """Not an MCAP file, or not one of ours (clear message for the CLI)."""
+
+
+class BagWriter:
+    """Write one MCAP file; channels and schemas are registered on first use of a topic.
+
+    Use as a context manager or call :meth:`close`; ``flush_every`` chunks are written as they fill,
+    so a killed process leaves every complete chunk readable.
+    """
+
+    def __init__(self, path: str | Path, *, chunk_size: int = 256 * 1024, compression: str = "zstd",
+                 metadata: dict[str, str] | None = None):
+        from mcap.writer import CompressionType, Writer
+
+        self.path = Path(path)
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._file: BinaryIO = open(self.path, "wb")
+        except OSError as exc:
+            raise BagError(f"{self.path}: cannot write bag ({exc.strerror})") from exc
+        comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+        if compression not in comp:
+            raise BagError(f"compression = {compression!r}: allowed zstd, lz4, none")
+        self._writer = Writer(self._file, chunk_size=chunk_size, compression=comp[compression])
+        self._writer.start(profile="ros2", library="wt_drivetrain")
+        if metadata:
+            self._writer.add_metadata("wt_drivetrain", {str(k): str(v) for k, v in metadata.items()})
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self._encoders: dict[str, Any] = {}
+        self.counts: dict[str, int] = defaultdict(int)
+        self._closed = False
+
+    def channel(self, topic: str, msg_type: str, qos: str | None = None) -> int:
+        """Channel id of ``topic`` (registering schema and channel the first time)."""
+        cid = self._channels.get(topic)
+        if cid is not None:
+            return cid
+        sid = self._schemas.get(msg_type)
+        if sid is None:
+            sid = self._writer.register_schema(
+                name=msg_type, encoding="ros2msg", data=schema.message_definition(msg_type).encode())
+            self._schemas[msg_type] = sid
+        cid = self._writer.register_channel(
+            topic=topic, message_encoding="cdr", schema_id=sid,
+            metadata={"offered_qos_profiles": qos if qos is not None else qos_yaml()})
+        self._channels[topic] = cid
+        return cid
+
+    def write_raw(self, topic: str, msg_type: str, data: bytes, log_time_ns: int,
+                  publish_time_ns: int | None = None, qos: str | None = None) -> None:
+        """Write CDR bytes (e.g. from an rclpy ``raw=True`` subscription)."""
+        cid = self.channel(topic, msg_type, qos)
+        seq = self.counts[topic]
+        self._writer.add_message(channel_id=cid, log_time=int(log_time_ns),
+                                 publish_time=int(publish_time_ns if publish_time_ns is not None else log_time_ns),
+                                 sequence=seq, data=data)
+        self.counts[topic] = seq + 1
+
+    def write(self, topic: str, msg_type: str, message: dict, log_time_ns: int,
+              publish_time_ns: int | None = None) -> None:
+        """Encode a message dict (see :mod:`wt_drivetrain.schema`) to CDR and write it."""
+        enc = self._encoders.get(msg_type)
+        if enc is None:
+            from mcap_ros2._dynamic import serialize_dynamic
+
+            enc = serialize_dynamic(msg_type, schema.message_definition(msg_type))[msg_type]
+            self._encoders[msg_type] = enc
+        self.write_raw(topic, msg_type, enc(message), log_time_ns, publish_time_ns)
+
+    def close(self) -> None:
+        if not self._closed:
+            self._closed = True
+            self._writer.finish()
+            self._file.flush()
+            os.fsync(self._file.fileno())
+            self._file.close()
+
+    def __enter__(self) -> "BagWriter":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+# ------------------------------------------------------------------------------------------------
+# Reading
+
+@dataclass
+class BagMessage:
+    topic: str
+    msg_type: str
+    log_time_ns: int
+    publish_time_ns: int
+    data: bytes
+
+
+@dataclass
+class ReadReport:
+    """What a (possibly truncated) read recovered."""
+
+    path: Path
+    complete: bool = True
+    messages: int = 0
+    error: str = ""
+    counts: dict[str, int] = field(default_factory=dict)
+
+    def describe(self) -> str:
+        if self.complete:
+            return f"{self.path}: {self.messages} messages (file complete)"
+        return (f"{self.path}: file truncated or damaged ({self.error}); recovered {self.messages} "
+                f"messages from the complete chunks")
+
+
+def _check_magic(path: Path) -> None:
+    try:
+        with open(path, "rb") as f:
+            head = f.read(8)
+    except OSError as exc:
+        raise BagError(f"{path}: cannot read ({exc.strerror})") from exc
+    if head != b"\x89MCAP0\r\n":
+        raise BagError(f"{path}: not an MCAP file (bad magic bytes)")
+
+
+def iter_raw(path: str | Path, topics: Iterable[str] | None = None,
+             report: ReadReport | None = None) -> Iterator[BagMessage]:
+    """Messages in file order (the recorder writes in sim-time order), tolerant of truncation."""
+    from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import StreamReader
+
+    path = Path(path)
+    _check_magic(path)
+    want = set(topics) if topics is not None else None
+    report = report if report is not None else ReadReport(path)
+    schemas: dict[int, str] = {}
+    channels: dict[int, tuple[str, str]] = {}
+    with open(path, "rb") as f:
+        reader = StreamReader(f, skip_magic=False, emit_chunks=False)
+        try:
+            for rec in reader.records:
+                if isinstance(rec, Schema):
+                    schemas[rec.id] = rec.name
+                elif isinstance(rec, Channel):
+                    channels[rec.id] = (rec.topic, schemas.get(rec.schema_id, ""))
+                elif isinstance(rec, Message):
+                    topic, msg_type = channels[rec.channel_id]
+                    if want is None or topic in want:
+                        report.messages += 1
+                        report.counts[topic] = report.counts.get(topic, 0) + 1
+                        yield BagMessage(topic, msg_type, rec.log_time, rec.publish_time, rec.data)
+        except Exception as exc:  # truncated stream: keep what was complete
+            report.complete = False
+            report.error = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+
+
+def read_messages(path: str | Path, topics: Iterable[str] | None = None,
+                  report: ReadReport | None = None) -> Iterator[tuple[str, str, int, Any]]:
+    """(topic, type, log_time_ns, decoded message) for every message; decoding with ``mcap_ros2``."""
+    from mcap_ros2._dynamic import generate_dynamic
+
+    decoders: dict[str, Any] = {}
+    for m in iter_raw(path, topics, report):
+        dec = decoders.get(m.msg_type)
+        if dec is None:
+            dec = generate_dynamic(m.msg_type, schema.message_definition(m.msg_type))[m.msg_type]
+            decoders[m.msg_type] = dec
+        yield m.topic, m.msg_type, m.log_time_ns, dec(m.data)
+
+
+@dataclass
+class BagInfo:
+    path: Path
+    topics: dict[str, tuple[str, int]]   # topic -> (type, count)
+    start_ns: int
+    end_ns: int
+    report: ReadReport
+
+    @property
+    def duration_s(self) -> float:
+        return max(0, self.end_ns - self.start_ns) / 1e9
+
+
+def info(path: str | Path) -> BagInfo:
+    """Topics, types, counts and time range (scans the file; works on truncated bags too)."""
+    path = Path(path)
+    report = ReadReport(path)
+    topics: dict[str, list] = {}
+    start, end = None, None
+    for m in iter_raw(path, report=report):
+        entry = topics.setdefault(m.topic, [m.msg_type, 0])
+        entry[1] += 1
+        start = m.log_time_ns if start is None else min(start, m.log_time_ns)
+        end = m.log_time_ns if end is None else max(end, m.log_time_ns)
+    if not topics:
+        raise BagError(f"{path}: the bag holds no messages" + ("" if report.complete else f" ({report.error})"))
+    return BagInfo(path, {k: (v[0], v[1]) for k, v in topics.items()}, start or 0, end or 0, report)

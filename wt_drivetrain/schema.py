@@ -1,0 +1,150 @@
+"""Topics, message types and field meanings: one place for the nodes, the solver's MCAP and analysis.
+
+Only standard ROS 2 Jazzy message types are used (no custom interface package).  Message bodies are
+built here as plain dicts (the shape of the ROS message) so that the ROS-free solver can encode them
+to CDR with ``mcap_ros2`` and the nodes can copy the same fields into rclpy messages; analysis reads
+the same field names back.  All values are SI.
+
+Topic names are relative to a namespace (default ``/wt``); ``/clock`` and ``/diagnostics`` are global.
+
++---------------------------+-----------------------------+--------------------------------------------+
+| key / relative name        | type                        | fields                                     |
++===========================+=============================+============================================+
+| ``drivetrain/joint_states``| sensor_msgs/msg/JointState  | name = 8 DOF names, position = absolute    |
+|                            |                             | angle [rad], velocity = speed [rad/s],     |
+|                            |                             | effort = net torque on the body J*acc [N*m]|
+| ``drivetrain/torsion``     | sensor_msgs/msg/JointState  | position = torsional deviation from the    |
+|                            |                             | rigid-body rotation [rad], velocity = its  |
+|                            |                             | rate [rad/s] (Fig. 6 quantity)             |
+| ``drivetrain/loads``       | sensor_msgs/msg/JointState  | name = element names (shafts, meshes),     |
+|                            |                             | position = deflection [rad or m],          |
+|                            |                             | effort = shaft torque [N*m] / mesh force   |
+|                            |                             | per mesh [N]                               |
+| ``aero/wrench``            | geometry_msgs/msg/WrenchStamped | torque.x = aerodynamic torque on the    |
+|                            |                             | hub [N*m], force.x = thrust [N]            |
+| ``aero/wind``              | geometry_msgs/msg/Vector3Stamped | vector.x = hub-height wind [m/s]      |
+| ``generator/wrench``       | geometry_msgs/msg/WrenchStamped | torque.x = electromagnetic torque on   |
+|                            |                             | the rotor, + along rotation (motoring)     |
+| ``generator/electrical``   | sensor_msgs/msg/JointState  | named values in ``position``: slip [-],     |
+|                            |                             | stator_current [A], active_power [W],      |
+|                            |                             | reactive_power [var]                       |
+| ``/clock``                 | rosgraph_msgs/msg/Clock     | simulation time                            |
+| ``/diagnostics``           | diagnostic_msgs/msg/DiagnosticArray | per-node status                    |
++---------------------------+-----------------------------+--------------------------------------------+
+
+``sensor_msgs/JointState`` doubles as a stamped named-value record for ``loads`` and ``electrical``:
+it is the standard stamped message with named float arrays, and every ROS plotting tool shows it.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Sequence
+
+DEFAULT_NAMESPACE = "/wt"
+
+JOINT_STATE = "sensor_msgs/msg/JointState"
+WRENCH_STAMPED = "geometry_msgs/msg/WrenchStamped"
+VECTOR3_STAMPED = "geometry_msgs/msg/Vector3Stamped"
+CLOCK = "rosgraph_msgs/msg/Clock"
+DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
+
+ELECTRICAL_NAMES = ("slip", "stator_current", "active_power", "reactive_power")
+
+
+@dataclass(frozen=True)
+class Topic:
+    key: str            # stable identifier used in code
+    name: str           # relative to the namespace unless it starts with '/'
+    msg_type: str       # 'pkg/msg/Type'
+    publisher: str      # node that publishes it
+    description: str
+
+
+TOPICS: tuple[Topic, ...] = (
+    Topic("joint_states", "drivetrain/joint_states", JOINT_STATE, "drivetrain_node",
+          "8-DOF state: angle [rad], speed [rad/s], net torque J*acc [N*m]"),
+    Topic("torsion", "drivetrain/torsion", JOINT_STATE, "drivetrain_node",
+          "torsional deviation from rigid-body rotation [rad], its rate [rad/s]"),
+    Topic("loads", "drivetrain/loads", JOINT_STATE, "drivetrain_node",
+          "element deflection (position) and shaft torque [N*m] / mesh force [N] (effort)"),
+    Topic("aero_wrench", "aero/wrench", WRENCH_STAMPED, "aero_node",
+          "torque.x aerodynamic torque on the hub [N*m], force.x thrust [N]"),
+    Topic("wind", "aero/wind", VECTOR3_STAMPED, "aero_node", "vector.x hub-height wind speed [m/s]"),
+    Topic("generator_wrench", "generator/wrench", WRENCH_STAMPED, "generator_node",
+          "torque.x electromagnetic torque on the rotor [N*m], + along rotation (motoring)"),
+    Topic("electrical", "generator/electrical", JOINT_STATE, "generator_node",
+          "named values (position): slip [-], stator_current [A], active_power [W], reactive_power [var]"),
+    Topic("clock", "/clock", CLOCK, "clock_node", "simulation time"),
+    Topic("diagnostics", "/diagnostics", DIAGNOSTIC_ARRAY, "every node", "per-node status"),
+)
+TOPIC_BY_KEY = {t.key: t for t in TOPICS}
+
+
+def topic_name(key: str, namespace: str = DEFAULT_NAMESPACE) -> str:
+    """Absolute topic name of ``key`` under ``namespace`` (``/clock`` and ``/diagnostics`` are global)."""
+    name = TOPIC_BY_KEY[key].name
+    if name.startswith("/"):
+        return name
+    ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
+    return f"{ns}/{name}"
+
+
+# ------------------------------------------------------------------------------------------------
+# Message bodies as dicts (field names exactly as in the ROS message definitions)
+
+def stamp(t_ns: int) -> dict:
+    """builtin_interfaces/Time from integer nanoseconds."""
+    sec, nanosec = divmod(int(t_ns), 1_000_000_000)
+    return {"sec": sec, "nanosec": nanosec}
+
+
+def stamp_to_ns(s) -> int:
+    """Inverse of :func:`stamp` for a dict or a message object."""
+    sec = s["sec"] if isinstance(s, dict) else s.sec
+    nanosec = s["nanosec"] if isinstance(s, dict) else s.nanosec
+    return int(sec) * 1_000_000_000 + int(nanosec)
+
+
+def header(t_ns: int, frame_id: str = "") -> dict:
+    return {"stamp": stamp(t_ns), "frame_id": frame_id}
+
+
+def joint_state(t_ns: int, names: Sequence[str], position=(), velocity=(), effort=()) -> dict:
+    return {
+        "header": header(t_ns),
+        "name": list(names),
+        "position": [float(v) for v in position],
+        "velocity": [float(v) for v in velocity],
+        "effort": [float(v) for v in effort],
+    }
+
+
+def wrench_stamped(t_ns: int, torque_x: float, force_x: float = 0.0, frame_id: str = "") -> dict:
+    zero = {"x": 0.0, "y": 0.0, "z": 0.0}
+    return {
+        "header": header(t_ns, frame_id),
+        "wrench": {"force": {**zero, "x": float(force_x)}, "torque": {**zero, "x": float(torque_x)}},
+    }
+
+
+def vector3_stamped(t_ns: int, x: float, frame_id: str = "") -> dict:
+    return {"header": header(t_ns, frame_id), "vector": {"x": float(x), "y": 0.0, "z": 0.0}}
+
+
+def clock(t_ns: int) -> dict:
+    return {"clock": stamp(t_ns)}
+
+
+@lru_cache(maxsize=None)
+def message_definition(msg_type: str) -> str:
+    """Full concatenated ``ros2msg`` definition (the rosbag2 MCAP schema text) of ``pkg/msg/Type``.
+
+    Generated from the ROS 2 Jazzy type store shipped by ``rosbags`` (pure Python, no ROS needed),
+    in rosbag2's format: the type's own fields, then each dependency after a line of 80 '=' and
+    ``MSG: pkg/Type``.
+    """
+    from rosbags.typesys import Stores, get_typestore
+
+    text, _ = get_typestore(Stores.ROS2_JAZZY).generate_msgdef(msg_type, ros_version=2)
+    return text
