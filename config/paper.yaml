@@ -18,8 +18,8 @@
       rotor_speed: 18.0                 # [rpm]    omega
       pitch: 2.0                        # [deg]    theta
     drivetrain:                         # Table II
-      model: kinematic                  # 'paper' (matrix as published) | 'kinematic' (ring fixed)
-      n_planets: 3                      # [-]
+      model: kinematic                  # [-] 'paper' (matrix as published) | 'kinematic' (ring fixed, consistent)
+      n_planets: 3                      # [-]      identical planets
       inertia_hub: 4.18e+6              # [kg*m^2] J1
       inertia_carrier: 57.72            # [kg*m^2] J2
       planet_mass: 57.79                # [kg]     m3
@@ -33,7 +33,7 @@
       stiffness_internal: 1.40e+7       # [N*m/rad] C2 internal shaft
       stiffness_hss: 0.15e+7            # [N*m/rad] C3 high-speed shaft
       mesh_stiffness_planetary: 0.73e+8 # [N/m]    Cg1
-      mesh_stiffness_stage2: 2.02e+9    # [N/m]    Cg2
+      mesh_stiffness_stage2: 2.02e+8    # [N/m]    Cg2; printed 2.02e9 (a misprint: only 2.02e8 reproduces the paper's frequencies, see docs/drivetrain.md)
       mesh_stiffness_stage3: 0.11e+8    # [N/m]    Cg3
       radius_carrier: 0.270             # [m]      rC1
       radius_planet: 0.160              # [m]      r3
@@ -42,10 +42,10 @@
       radius_gear2_stage2: 0.095        # [m]      r61
       radius_gear2_stage3: 0.185        # [m]      r62
       radius_gear3: 0.080               # [m]      r7
-      pressure_angle: 20.0              # [deg]    alpha
-      modal_damping_ratio: 0.0          # [-]      none in the paper
-      rayleigh_alpha: 0.0               # [1/s]
-      rayleigh_beta: 0.0                # [s]
+      pressure_angle: 20.0              # [deg]    alpha (tooth forces act along the line of action)
+      modal_damping_ratio: 0.0          # [-]      zeta of every elastic mode; none in the paper
+      rayleigh_alpha: 0.0               # [1/s]    D = alpha J + beta C (+ modal); alpha also damps the rigid rotation
+      rayleigh_beta: 0.0                # [s]      stiffness-proportional damping
     generator:                          # Table III
       stator_resistance: 0.001164       # [ohm]    Rs
       rotor_resistance: 0.00131         # [ohm]    Rr

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .core import param
+from .core import ConfigError, param
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -40,6 +40,15 @@ class DrivetrainParams:
                                        doc="modal damping ratio applied to every elastic mode")
     rayleigh_alpha: float = param("1/s", ge=0, default=0.0, doc="Rayleigh mass-proportional damping")
     rayleigh_beta: float = param("s", ge=0, default=0.0, doc="Rayleigh stiffness-proportional damping")
+
+    def _validate(self, where: str) -> None:
+        """The planets must fit between sun and ring: rC1 = r4 + r3 (within 0.1 %)."""
+        prefix = f"{where}." if where else ""
+        expected = self.radius_sun + self.radius_planet
+        if abs(self.radius_carrier - expected) > 1e-3 * expected:
+            raise ConfigError(
+                f"{prefix}radius_carrier = {self.radius_carrier!r} m: must equal radius_sun + radius_planet "
+                f"= {expected:g} m (within 0.1 %), the planet centre lies on the sun-planet line of centres")
 
     @property
     def radius_ring(self) -> float:

@@ -1,0 +1,232 @@
+"""Assembly of the 8-DOF torsional drive-train model ``J phi'' + D phi' + C phi = T`` (paper eq. (2)).
+
+Generalised coordinates (eq. (1)), in this order (:data:`DOF_NAMES`): hub, carrier, planets (the
+``n`` identical planets lumped in one DOF), sun, gear 1, gear 2, gear 3, generator rotor.
+
+Sign convention (the step contract's, :mod:`wt_drivetrain.coupling.contract`): the positive
+direction of every DOF is its own direction of rotation in normal operation.  The hub, carrier,
+sun, gear 1, gear 3 and the generator turn one way, the planets (about their own axes) and gear 2
+the other way in a fixed frame; with this convention the rigid-body motion of the kinematic
+variant has all eight speed ratios positive (:func:`speed_ratios`).  Off-diagonal signs along a
+chain do not change eigenvalues; the paper's variant is written in the same convention.
+
+Two stiffness variants, selected by ``drivetrain.model`` (see docs/drivetrain.md):
+
+``paper``
+    The matrix printed in the paper (eq. (2)) as reconstructed from the published frequencies:
+    the carrier's pin motion enters the tooth contacts projected on the line of action
+    (``r_C1 cos(alpha)``), the planet spin is a separate spring to ground (two contacts of
+    stiffness Cg1 on radius r3 per planet), the ring contact acts on the carrier only.  It has no
+    rigid-body mode (the whole train is tied to ground by the ring contact).
+``kinematic``
+    Derived from the pitch-point velocities with the ring fixed and absolute planet angles; every
+    tooth deflection is measured along its line of action (pitch-line displacement times
+    ``cos(alpha)``; ``pressure_angle = 0`` gives pitch-line springs).  ``C`` is singular with the
+    null vector :func:`speed_ratios` (the free rotation of the whole train at the gear ratio).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+import scipy.linalg as sla
+
+from ..params import Config, ConfigError, DrivetrainParams, build, to_mapping
+from .elements import Element, ground, mesh, shaft, stiffness_matrix
+
+DOF_NAMES = ("hub", "carrier", "planets", "sun", "gear1", "gear2", "gear3", "generator")
+HUB, CARRIER, PLANETS, SUN, GEAR1, GEAR2, GEAR3, GENERATOR = range(8)
+N_DOF_MODEL = 8
+VARIANTS = ("paper", "kinematic")
+
+#: Stable element names (topic fields).  'planet_spin' exists in the paper variant only.
+ELEMENT_NAMES = ("lss", "sun_planet_mesh", "ring_planet_mesh", "planet_spin", "internal_shaft",
+                 "stage2_mesh", "stage3_mesh", "hss")
+
+
+@dataclass(frozen=True, eq=False)
+class DrivetrainModel:
+    """The assembled linear model (all matrices (8, 8), SI).
+
+    ``J`` [kg*m^2] inertia, ``C`` [N*m/rad] stiffness, ``D`` [N*m*s/rad] damping, ``elements`` the
+    springs whose contributions sum to ``C``; ``gear_ratio`` [-] generator/hub speed;
+    ``speed_ratios`` (8,) [-] speed of each DOF per unit hub speed for the rigid (kinematic) motion
+    with the ring fixed; ``rigid_body_shape`` = ``speed_ratios`` for the kinematic variant (the null
+    vector of C), ``None`` for the paper variant (no rigid-body mode).
+    """
+
+    variant: str
+    dof_names: tuple[str, ...]
+    J: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    elements: tuple[Element, ...]
+    gear_ratio: float
+    speed_ratios: np.ndarray
+    rigid_body_shape: np.ndarray | None
+    params: DrivetrainParams
+
+    def element(self, name: str) -> Element:
+        for e in self.elements:
+            if e.name == name:
+                return e
+        raise KeyError(f"no element {name!r} in the {self.variant} variant; "
+                       f"have {[e.name for e in self.elements]}")
+
+    @property
+    def element_names(self) -> tuple[str, ...]:
+        return tuple(e.name for e in self.elements)
+
+    @property
+    def rigid_body_inertia(self) -> float:
+        """``s^T J s`` [kg*m^2]: inertia of the whole train referred to the hub (s = speed ratios)."""
+        s = self.speed_ratios
+        return float(s @ self.J @ s)
+
+
+def _checked(params: DrivetrainParams | Config | Mapping[str, Any]) -> DrivetrainParams:
+    """A validated DrivetrainParams (re-validated: a dataclass built by hand skips the loader)."""
+    if isinstance(params, Config):
+        params = params.drivetrain
+    if isinstance(params, DrivetrainParams):
+        params = to_mapping(params)
+    if not isinstance(params, Mapping):
+        raise ConfigError(f"drivetrain: expected DrivetrainParams, Config or a mapping, got {type(params).__name__}")
+    return build(DrivetrainParams, params, "drivetrain")
+
+
+def inertia_matrix(p: DrivetrainParams) -> np.ndarray:
+    """J = diag[J1, J2 + n m3 rC1^2, n J3, J4, J5, J6, J7, J8] [kg*m^2] (eq. (2), n = 3 in the paper)."""
+    n = p.n_planets
+    return np.diag([p.inertia_hub, p.inertia_carrier + n * p.planet_mass * p.radius_carrier ** 2,
+                    n * p.inertia_planet, p.inertia_sun, p.inertia_gear1, p.inertia_gear2,
+                    p.inertia_gear3, p.inertia_generator])
+
+
+def speed_ratios(p: DrivetrainParams) -> np.ndarray:
+    """Speeds per unit hub speed (8,) [-] of the rigid motion, ring fixed, own-direction coordinates.
+
+    Pitch-point velocities (carrier speed W, planet spin w3 about its own axis, sun w4):
+    ring contact ``rC1 W - r3 w3 = 0``, sun contact ``rC1 W + r3 w3 = r4 w4``, hence
+    ``w3 = (rC1/r3) W`` and ``w4 = (2 rC1/r4) W = (1 + r_ring/r4) W`` (``rC1 = r4 + r3``);
+    then ``w6 = (r5/r61) w5``, ``w7 = (r62/r7) w6``.  The last entry is the gear ratio.
+    """
+    s_carrier = 1.0
+    s_planet = p.radius_carrier / p.radius_planet
+    s_sun = 2.0 * p.radius_carrier / p.radius_sun
+    s_g2 = s_sun * p.radius_gear1 / p.radius_gear2_stage2
+    s_g3 = s_g2 * p.radius_gear2_stage3 / p.radius_gear3
+    return np.array([1.0, s_carrier, s_planet, s_sun, s_sun, s_g2, s_g3, s_g3])
+
+
+def _shafts(p: DrivetrainParams) -> list[Element]:
+    return [
+        shaft("lss", p.stiffness_lss, HUB, CARRIER, "C1, low-speed shaft hub - carrier, twist phi1 - phi2"),
+        shaft("internal_shaft", p.stiffness_internal, SUN, GEAR1, "C2, sun - gear 1, twist phi4 - phi5"),
+        shaft("hss", p.stiffness_hss, GEAR3, GENERATOR, "C3, high-speed shaft gear 3 - generator"),
+    ]
+
+
+def _parallel_stages(p: DrivetrainParams, c: float) -> list[Element]:
+    return [
+        mesh("stage2_mesh", p.mesh_stiffness_stage2, 1, {GEAR1: c * p.radius_gear1, GEAR2: -c * p.radius_gear2_stage2},
+             "Cg2, gear 1 drives gear 2: delta = r5 phi5 - r61 phi6"),
+        mesh("stage3_mesh", p.mesh_stiffness_stage3, 1, {GEAR2: c * p.radius_gear2_stage3, GEAR3: -c * p.radius_gear3},
+             "Cg3, gear 2 drives gear 3: delta = r62 phi6 - r7 phi7"),
+    ]
+
+
+def paper_elements(p: DrivetrainParams) -> tuple[Element, ...]:
+    """The springs of the paper's C (reconstruction, docs/drivetrain.md).
+
+    Per planet: sun contact ``delta = rC1 cos(a) phi2 - r4 phi4``, ring contact
+    ``delta = rC1 cos(a) phi2`` (ring fixed, planet spin absent), planet spin: two contacts
+    (sun and ring) to ground ``delta = r3 phi3``.  Stage 2 / 3 without projection.
+    Gives C22 = C1 + 2n Cg1 (rC1 cos a)^2, C24 = -n Cg1 rC1 r4 cos a, C33 = 2n Cg1 r3^2,
+    C44 = n Cg1 r4^2 + C2, C55 = C2 + Cg2 r5^2, C56 = -Cg2 r5 r61, C66 = Cg2 r61^2 + Cg3 r62^2,
+    C67 = -Cg3 r62 r7, C77 = Cg3 r7^2 + C3.
+    """
+    n, k = p.n_planets, p.mesh_stiffness_planetary
+    ca = math.cos(math.radians(p.pressure_angle))
+    rc = p.radius_carrier * ca
+    lss, internal, hss = _shafts(p)
+    return (
+        lss,
+        mesh("sun_planet_mesh", k, n, {CARRIER: rc, SUN: -p.radius_sun},
+             "Cg1 per planet: delta = rC1 cos(a) phi2 - r4 phi4"),
+        mesh("ring_planet_mesh", k, n, {CARRIER: rc}, "Cg1 per planet, ring fixed: delta = rC1 cos(a) phi2"),
+        ground("planet_spin", k, 2 * n, {PLANETS: p.radius_planet},
+               "Cg1 per contact, 2 contacts per planet to ground: delta = r3 phi3"),
+        internal,
+        *_parallel_stages(p, 1.0),
+        hss,
+    )
+
+
+def kinematic_elements(p: DrivetrainParams) -> tuple[Element, ...]:
+    """Springs from first principles, ring fixed, absolute planet angle phi3 (own direction).
+
+    Pitch-line relative displacements, times cos(a) to measure them on the line of action:
+    sun contact ``delta = cos(a) (rC1 phi2 + r3 phi3 - r4 phi4)`` (planet drives sun),
+    ring contact ``delta = cos(a) (rC1 phi2 - r3 phi3)``, stage 2 ``cos(a) (r5 phi5 - r61 phi6)``,
+    stage 3 ``cos(a) (r62 phi6 - r7 phi7)``.  Every ``delta`` vanishes for ``phi = s theta``
+    (s = :func:`speed_ratios`) and is positive when the element transmits the driving torque.
+    """
+    n, k = p.n_planets, p.mesh_stiffness_planetary
+    c = math.cos(math.radians(p.pressure_angle))
+    rc, r3, r4 = p.radius_carrier, p.radius_planet, p.radius_sun
+    lss, internal, hss = _shafts(p)
+    return (
+        lss,
+        mesh("sun_planet_mesh", k, n, {CARRIER: c * rc, PLANETS: c * r3, SUN: -c * r4},
+             "Cg1 per planet: delta = cos(a) (rC1 phi2 + r3 phi3 - r4 phi4)"),
+        mesh("ring_planet_mesh", k, n, {CARRIER: c * rc, PLANETS: -c * r3},
+             "Cg1 per planet, ring fixed: delta = cos(a) (rC1 phi2 - r3 phi3)"),
+        internal,
+        *_parallel_stages(p, c),
+        hss,
+    )
+
+
+def damping_matrix(J: np.ndarray, C: np.ndarray, zeta: float = 0.0, alpha: float = 0.0,
+                   beta: float = 0.0) -> np.ndarray:
+    """D [N*m*s/rad] = alpha J + beta C + J Phi diag(2 zeta w_i) Phi^T J.
+
+    ``zeta`` [-]: modal damping ratio of every elastic mode (mass-normalised shapes Phi, w_i [rad/s];
+    the rigid-body mode has w = 0 and stays undamped); ``alpha`` [1/s], ``beta`` [s]: Rayleigh.
+    Note ``alpha J`` also damps the rigid-body rotation (a drag to ground).
+    """
+    D = alpha * J + beta * C
+    if zeta > 0.0:
+        w2, V = sla.eigh(C, J)
+        w = np.sqrt(np.clip(w2, 0.0, None))
+        w[w2 < 1e-9 * np.max(np.abs(w2))] = 0.0
+        JV = J @ V
+        D = D + JV @ np.diag(2.0 * zeta * w) @ JV.T
+    return 0.5 * (D + D.T)
+
+
+def assemble(params: DrivetrainParams | Config | Mapping[str, Any], variant: str | None = None) -> DrivetrainModel:
+    """Assemble the model of ``params`` (a DrivetrainParams, a whole Config or the ``drivetrain``
+    mapping); ``variant`` ('paper' | 'kinematic') overrides ``params.model``.
+
+    Raises :class:`~wt_drivetrain.params.ConfigError` for invalid parameters (non-positive inertia,
+    stiffness or radius, unknown variant, inconsistent planetary radii).
+    """
+    p = _checked(params)
+    variant = p.model if variant is None else variant
+    if variant not in VARIANTS:
+        raise ConfigError(f"drivetrain.model = {variant!r}: must be one of {', '.join(map(repr, VARIANTS))}")
+    elements = paper_elements(p) if variant == "paper" else kinematic_elements(p)
+    J = inertia_matrix(p)
+    C = stiffness_matrix(elements)
+    D = damping_matrix(J, C, p.modal_damping_ratio, p.rayleigh_alpha, p.rayleigh_beta)
+    s = speed_ratios(p)
+    s.setflags(write=False)
+    for a in (J, C, D):
+        a.setflags(write=False)
+    return DrivetrainModel(variant=variant, dof_names=DOF_NAMES, J=J, C=C, D=D, elements=elements,
+                           gear_ratio=float(s[GENERATOR]), speed_ratios=s,
+                           rigid_body_shape=s if variant == "kinematic" else None, params=p)
