@@ -39,6 +39,7 @@ setup(
         "mcap>=1.1",
         "mcap-ros2-support>=0.5",
         "rosbags>=0.10",
+        "rainflow>=3.2",
     ],
     extras_require={
         "ros": [

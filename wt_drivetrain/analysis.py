@@ -1,0 +1,214 @@
+"""Post-analysis of a run: time series from an MCAP file, spectra, peaks, loads and fatigue.
+
+Works on any MCAP with this package's topics (:mod:`wt_drivetrain.schema`): the in-process solver's
+output and bags recorded from the ROS nodes alike.
+
+Spectrum convention (:func:`amplitude_spectrum`): one-sided *amplitude* spectrum of the windowed,
+mean-removed signal, scaled by the window's coherent gain, so that a sinusoid ``A·sin(2πf t)`` whose
+frequency falls on a bin shows a peak of height ``A`` (units of the signal).  Default window: Hann.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Mapping
+
+import numpy as np
+from scipy import signal
+
+from . import bags, schema
+
+
+# ------------------------------------------------------------------------------------------------
+# Time series container
+
+@dataclass
+class RunData:
+    """Sampled series of one run (SI units); arrays share the time base of their topic."""
+
+    t: np.ndarray                       # [s] joint-state stamps
+    dof: tuple[str, ...]
+    angle: np.ndarray                   # [rad] (n, 8) absolute angles
+    speed: np.ndarray                   # [rad/s] (n, 8)
+    net_torque: np.ndarray              # [N*m] (n, 8)
+    torsion: np.ndarray | None = None   # [rad] (n, 8) deviation from rigid-body rotation
+    load_names: tuple[str, ...] = ()
+    loads: np.ndarray | None = None     # [N*m or N] (n, n_elements)
+    aero_torque: np.ndarray | None = None   # [N*m]
+    thrust: np.ndarray | None = None        # [N]
+    wind: np.ndarray | None = None          # [m/s]
+    generator_torque: np.ndarray | None = None  # [N*m], + motoring
+    electrical_names: tuple[str, ...] = ()
+    electrical: np.ndarray | None = None
+    report: bags.ReadReport | None = None
+    metadata: dict = field(default_factory=dict)
+
+    @property
+    def dt(self) -> float:
+        return float(np.median(np.diff(self.t))) if len(self.t) > 1 else float("nan")
+
+    def load(self, name: str) -> np.ndarray:
+        if self.loads is None or name not in self.load_names:
+            raise KeyError(f"no load series {name!r}; available: {', '.join(self.load_names)}")
+        return self.loads[:, self.load_names.index(name)]
+
+
+class AnalysisError(ValueError):
+    """The input cannot be analysed (not our topics, too short, ...)."""
+
+
+def _find_topic(topics: Iterable[str], suffix: str) -> str | None:
+    matches = [t for t in topics if t == suffix or t.endswith("/" + suffix)]
+    return sorted(matches, key=len)[0] if matches else None
+
+
+def load_run(path: str | Path) -> RunData:
+    """Read an MCAP (complete or truncated) with our topics into a :class:`RunData`."""
+    path = Path(path)
+    info = bags.info(path)  # raises BagError for non-MCAP / empty
+    topics = info.topics
+    js_topic = _find_topic(topics, schema.TOPIC_BY_KEY["joint_states"].name)
+    if js_topic is None:
+        raise AnalysisError(
+            f"{path}: no drivetrain joint-state topic (*/{schema.TOPIC_BY_KEY['joint_states'].name}); "
+            f"topics in the bag: {', '.join(sorted(topics)) or 'none'}")
+    wanted = {key: _find_topic(topics, schema.TOPIC_BY_KEY[key].name)
+              for key in ("joint_states", "torsion", "loads", "aero_wrench", "wind", "generator_wrench",
+                          "electrical")}
+    by_topic = {v: k for k, v in wanted.items() if v is not None}
+    series: dict[str, list] = {k: [] for k in wanted}
+    names: dict[str, tuple] = {}
+    report = bags.ReadReport(path)
+    for topic, _type, _log, msg in bags.read_messages(path, by_topic, report):
+        key = by_topic[topic]
+        ts = schema.stamp_to_ns(msg.header.stamp) * 1e-9
+        if key in ("joint_states", "torsion", "loads", "electrical"):
+            names.setdefault(key, tuple(msg.name))
+            series[key].append((ts, list(msg.position), list(msg.velocity), list(msg.effort)))
+        elif key in ("aero_wrench", "generator_wrench"):
+            series[key].append((ts, msg.wrench.torque.x, msg.wrench.force.x))
+        elif key == "wind":
+            series[key].append((ts, msg.vector.x))
+    js = series["joint_states"]
+    if len(js) < 2:
+        raise AnalysisError(f"{path}: only {len(js)} joint-state message(s); nothing to analyse")
+    t = np.array([r[0] for r in js])
+    run = RunData(
+        t=t, dof=names["joint_states"],
+        angle=np.array([r[1] for r in js]), speed=np.array([r[2] for r in js]),
+        net_torque=np.array([r[3] for r in js]), report=report,
+    )
+    n = len(t)
+
+    def aligned(rows, col):
+        # Series of other topics share the step stamps; truncate to the common length.
+        return np.array([r[col] for r in rows[:n]]) if rows else None
+
+    if series["torsion"]:
+        run.torsion = np.array([r[1] for r in series["torsion"][:n]])
+    if series["loads"]:
+        run.load_names = names["loads"]
+        run.loads = np.array([r[3] for r in series["loads"][:n]])
+    run.aero_torque = aligned(series["aero_wrench"], 1)
+    run.thrust = aligned(series["aero_wrench"], 2)
+    run.generator_torque = aligned(series["generator_wrench"], 1)
+    run.wind = aligned(series["wind"], 1)
+    if series["electrical"]:
+        run.electrical_names = names["electrical"]
+        run.electrical = np.array([r[1] for r in series["electrical"][:n]])
+    return run
+
+
+# ------------------------------------------------------------------------------------------------
+# Spectra and peaks
+
+def amplitude_spectrum(x: np.ndarray, fs: float, window: str = "hann") -> tuple[np.ndarray, np.ndarray]:
+    """One-sided amplitude spectrum ``(f [Hz], A [unit of x])`` of the mean-removed, windowed signal.
+
+    ``A_k = 2 |X_k| / Σw`` (coherent-gain correction; DC and Nyquist not doubled), so a sinusoid of
+    amplitude A on a bin reads A.  Frequency resolution ``fs / len(x)``.
+    """
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 1 or len(x) < 4:
+        raise AnalysisError(f"spectrum needs a 1-D series of >= 4 samples, got shape {x.shape}")
+    if not fs > 0:
+        raise AnalysisError(f"sampling rate fs = {fs!r} Hz: must be > 0")
+    w = signal.get_window(window, len(x), fftbins=True)
+    spec = np.fft.rfft((x - x.mean()) * w)
+    amp = np.abs(spec) / w.sum()
+    amp[1:] *= 2.0
+    if len(x) % 2 == 0:
+        amp[-1] /= 2.0
+    return np.fft.rfftfreq(len(x), 1.0 / fs), amp
+
+
+@dataclass(frozen=True)
+class Peak:
+    frequency_hz: float
+    amplitude: float
+    label: str = ""
+
+
+def spectral_peaks(f: np.ndarray, amp: np.ndarray, n: int = 6, fmin: float = 0.0,
+                   fmax: float | None = None, rel_height: float = 1e-3) -> list[Peak]:
+    """The ``n`` largest local maxima in ``[fmin, fmax]`` above ``rel_height``·max, by amplitude."""
+    sel = (f >= fmin) & (f <= (fmax if fmax is not None else f[-1]))
+    idx = np.flatnonzero(sel)
+    if len(idx) < 3:
+        return []
+    a = amp[idx]
+    found, _ = signal.find_peaks(a, height=rel_height * a.max() if a.max() > 0 else None)
+    order = found[np.argsort(a[found])[::-1]][:n]
+    return [Peak(float(f[idx[i]]), float(a[i])) for i in order]
+
+
+def label_peaks(peaks: Iterable[Peak], references: Mapping[str, float], tolerance_hz: float) -> list[Peak]:
+    """Attach the nearest reference name (modal or excitation frequency) within ``tolerance_hz``."""
+    out = []
+    for p in peaks:
+        best = min(references.items(), key=lambda kv: abs(kv[1] - p.frequency_hz), default=None)
+        label = best[0] if best is not None and abs(best[1] - p.frequency_hz) <= tolerance_hz else ""
+        out.append(Peak(p.frequency_hz, p.amplitude, label))
+    return out
+
+
+def excitation_frequencies(rotor_speed_hz: float, n_blades: int, grid_hz: float | None = None,
+                           slip: float | None = None) -> dict[str, float]:
+    """Rotor harmonics 1P, nP (blade passing), 2nP and the generator's electrical lines [Hz]."""
+    ref = {"1P": rotor_speed_hz, f"{n_blades}P": n_blades * rotor_speed_hz,
+           f"{2 * n_blades}P": 2 * n_blades * rotor_speed_hz}
+    if grid_hz is not None:
+        ref["f_grid"] = grid_hz
+        ref["2 f_grid"] = 2 * grid_hz
+        if slip is not None:
+            ref["s f_grid"] = abs(slip) * grid_hz
+            ref["2 s f_grid"] = 2 * abs(slip) * grid_hz
+    return ref
+
+
+# ------------------------------------------------------------------------------------------------
+# Loads
+
+def dynamic_amplification(x: np.ndarray, steady: float) -> float:
+    """Dynamic amplification factor max|x| / |steady| [-] (steady: the quasi-static load)."""
+    if steady == 0 or not np.isfinite(steady):
+        return float("nan")
+    return float(np.max(np.abs(x)) / abs(steady))
+
+
+def damage_equivalent_load(x: np.ndarray, duration_s: float, m: float = 4.0, f_eq_hz: float = 1.0) -> float:
+    """Damage-equivalent load range [unit of x] for Wöhler exponent ``m`` at ``f_eq_hz`` equivalent cycles.
+
+    ``DEL = (Σ n_i S_i^m / (f_eq T))^(1/m)`` with rainflow ranges ``S_i`` and counts ``n_i`` (ASTM
+    E1049-85, via the ``rainflow`` package).  m = 4 is usual for steel shafts, m = 10 for composites.
+    """
+    import rainflow
+
+    if duration_s <= 0:
+        raise AnalysisError(f"duration = {duration_s!r} s: must be > 0")
+    cycles = list(rainflow.count_cycles(np.asarray(x, dtype=float)))
+    if not cycles:
+        return 0.0
+    s = np.array([c[0] for c in cycles])
+    n = np.array([c[1] for c in cycles])
+    return float((np.sum(n * s**m) / (f_eq_hz * duration_s)) ** (1.0 / m))
