@@ -46,16 +46,24 @@
       modal_damping_ratio: 0.0          # [-]      zeta of every elastic mode; none in the paper
       rayleigh_alpha: 0.0               # [1/s]    D = alpha J + beta C (+ modal); alpha also damps the rigid rotation
       rayleigh_beta: 0.0                # [s]      stiffness-proportional damping
-    generator:                          # Table III
+    generator:                          # Table III (+ model/supply options, defaults documented in docs/generator.md)
       stator_resistance: 0.001164       # [ohm]    Rs
-      rotor_resistance: 0.00131         # [ohm]    Rr
-      magnetizing_reactance: 0.941      # [ohm]    Xm
-      rotor_leakage_reactance: 0.0237   # [ohm]    Xr
-      stator_leakage_reactance: 0.022   # [ohm]    Xs
+      rotor_resistance: 0.00131         # [ohm]    Rr (referred to the stator)
+      magnetizing_reactance: 0.941      # [ohm]    Xm at f_net
+      rotor_leakage_reactance: 0.0237   # [ohm]    Xr at f_net
+      stator_leakage_reactance: 0.022   # [ohm]    Xs at f_net
       voltage: 380.0                    # [V]      U
-      voltage_kind: line_rms            # U is line-to-line RMS
-      grid_frequency: 50.0              # [Hz]     f_net
+      voltage_kind: line_rms            # [-]      U is line-to-line RMS (space-vector amplitude sqrt(2/3)*U)
+      grid_frequency: 50.0              # [Hz]     f_net (reactances are given at this frequency)
       pole_pairs: 2                     # [-]      p
+      model: reduced                    # [-]      'reduced' = eqs. (22)-(23) as the paper; 'full' = eq. (20)
+      supply: grid                      # [-]      stator on the 50 Hz grid (NB: motors at 623.8 rpm, slip 0.58)
+      events:                           # supply events (none in the paper)
+        dip_start: 1.0                  # [s]      voltage dip start
+        dip_duration: 0.0               # [s]      0 = no dip
+        dip_depth: 0.0                  # [-]      fraction of the voltage lost during the dip
+        frequency_step_time: 1.0        # [s]      time of the frequency step
+        frequency_step: 0.0             # [Hz]     0 = no frequency step
     simulation:
       step: 0.001                       # [s]      coupling step
       duration: 30.0                    # [s]
