@@ -1,0 +1,1 @@
+"""ROS-free rotor aerodynamics (paper §III): polars, BEM, Cp/Cq/Ct surfaces, wind inputs, step component."""
