@@ -212,3 +212,83 @@ def damage_equivalent_load(x: np.ndarray, duration_s: float, m: float = 4.0, f_e
     s = np.array([c[0] for c in cycles])
     n = np.array([c[1] for c in cycles])
     return float((np.sum(n * s**m) / (f_eq_hz * duration_s)) ** (1.0 / m))
+
+
+# ------------------------------------------------------------------------------------------------
+# Run summary (shared by `simulate` and `analyze`)
+
+SHAFTS = ("lss", "internal_shaft", "hss")
+
+
+def run_from_result(result) -> RunData:
+    """A :class:`RunData` view of an in-process :class:`~wt_drivetrain.coupling.solver.SimulationResult`."""
+    return RunData(t=result.t, dof=result.dof, angle=result.angle, speed=result.speed,
+                   net_torque=result.net_torque, torsion=result.deviation, load_names=result.load_names,
+                   loads=result.loads, aero_torque=result.aero_torque, thrust=result.thrust, wind=result.wind,
+                   generator_torque=result.generator_torque, electrical_names=result.electrical_names,
+                   electrical=result.electrical, metadata=dict(result.metadata))
+
+
+def dof_spectra(run: RunData, skip_s: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """(f [Hz], A (n_f, 8) [rad]) amplitude spectra of the torsional deviation of each DOF (Fig. 7).
+
+    The deviation from the rigid-body rotation is used because the absolute angle of a spinning
+    train grows without bound; for the paper variant (angles about the nominal rotation) it is the
+    angle itself minus the hub-referred rigid motion.  ``skip_s`` drops an initial transient.
+    """
+    x = run.torsion if run.torsion is not None else run.angle - np.outer(run.t - run.t[0], run.speed.mean(0))
+    keep = run.t >= run.t[0] + skip_s
+    fs = 1.0 / run.dt
+    cols = [amplitude_spectrum(x[keep, i], fs) for i in range(x.shape[1])]
+    return cols[0][0], np.column_stack([c[1] for c in cols])
+
+
+def summarize(run: RunData, config=None, n_peaks: int = 5, skip_s: float = 0.0) -> dict:
+    """JSON-ready summary: speeds, shaft torques (mean, peak, DAF), LSS DEL, spectral peaks per DOF,
+    labelled with the modal and excitation frequencies when ``config`` is given."""
+    t = run.t
+    keep = t >= t[0] + skip_s
+    duration = float(t[keep][-1] - t[keep][0])
+    out: dict = {"duration_s": float(t[-1] - t[0]), "samples": int(len(t)), "step_s": run.dt,
+                 "final_speed_rpm": {d: float(run.speed[-1, i] * 60 / (2 * np.pi)) for i, d in enumerate(run.dof)}}
+    if run.report is not None:
+        out["bag"] = {"complete": run.report.complete, "messages": run.report.messages,
+                      "note": run.report.describe()}
+    if run.loads is not None:
+        shafts = {}
+        for name in run.load_names:
+            x = run.load(name)[keep]
+            mean = float(np.mean(x))
+            shafts[name] = {"mean": mean, "min": float(x.min()), "max": float(x.max()),
+                            "peak_abs": float(np.max(np.abs(x))), "daf": dynamic_amplification(x, mean)}
+        out["loads"] = shafts
+        if "lss" in run.load_names and duration > 0:
+            out["lss_del_m4_1hz"] = damage_equivalent_load(run.load("lss")[keep], duration, m=4.0)
+    for key in ("aero_torque", "generator_torque", "wind"):
+        v = getattr(run, key)
+        if v is not None:
+            out[key] = {"mean": float(np.mean(v[keep])), "min": float(np.min(v[keep])), "max": float(np.max(v[keep]))}
+    refs: dict[str, float] = {}
+    if config is not None:
+        from .drivetrain import assemble, modal_analysis
+
+        res = modal_analysis(assemble(config))
+        refs.update({f"mode {i + 1}": float(f) for i, f in enumerate(res.frequencies_hz) if f > 1e-6})
+        hub_hz = float(np.mean(run.speed[keep, 0])) / (2 * np.pi)
+        slip = None
+        if run.electrical is not None and "slip" in run.electrical_names:
+            slip = float(np.mean(run.electrical[keep, run.electrical_names.index("slip")]))
+        grid = config.generator.converter_frequency if getattr(config.generator, "supply", "grid") == "converter" \
+            else config.generator.grid_frequency
+        refs.update(excitation_frequencies(hub_hz, config.rotor.n_blades, grid, slip))
+    if keep.sum() >= 8:
+        f, A = dof_spectra(run, skip_s)
+        tol = 2.5 * (f[1] - f[0])
+        out["spectral_peaks"] = {
+            d: [{"frequency_hz": p.frequency_hz, "amplitude_rad": p.amplitude, "label": p.label}
+                for p in label_peaks(spectral_peaks(f, A[:, i], n=n_peaks, fmin=f[1]), refs, tol)]
+            for i, d in enumerate(run.dof)}
+        out["frequency_resolution_hz"] = float(f[1] - f[0])
+    if refs:
+        out["reference_frequencies_hz"] = refs
+    return out

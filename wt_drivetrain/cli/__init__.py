@@ -11,6 +11,8 @@ import importlib
 import pkgutil
 import sys
 
+from ..analysis import AnalysisError
+from ..bags import BagError
 from ..params import ConfigError
 
 
@@ -37,7 +39,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ConfigError, UsageError) as exc:
+    except (ConfigError, UsageError, BagError, AnalysisError) as exc:
         print(f"wt-drivetrain {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except BrokenPipeError:

@@ -50,3 +50,18 @@ def _clean(obj: Any) -> Any:
 
 def print_json(obj: Any) -> None:
     print(json.dumps(_clean(obj), indent=2))
+
+
+def ensure_outdir(path: Path) -> Path:
+    """Create ``path`` (and parents); a clear error if it cannot be written."""
+    from . import UsageError
+
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / ".write_test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise UsageError(f"--out {path}: output directory not writable ({exc.strerror})") from exc
+    return path

@@ -1,0 +1,55 @@
+"""``wt-drivetrain analyze``: spectra, peaks, loads of any MCAP with our topics (solver or ROS bag)."""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from ._common import ensure_outdir, print_json
+
+
+def register(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("analyze", help="analyse a run (MCAP from simulate or a recorded bag)",
+                       description="Spectra (Fig. 7 style), peaks matched to modal/excitation frequencies, "
+                                   "shaft torques, DAF and DEL of an MCAP run.")
+    p.add_argument("bag", type=Path, help="MCAP file")
+    p.add_argument("--config", type=Path, nargs="+", default=None,
+                   help="parameter file(s) of the run, to label peaks with modal/excitation frequencies")
+    p.add_argument("--out", type=Path, default=None, help="directory for summary.json and figures")
+    p.add_argument("--report", action="store_true", help="also write OUT/report.html (needs --config)")
+    p.add_argument("--skip", type=float, default=0.0, help="seconds of start transient to leave out")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args) -> int:
+    from ..analysis import load_run, summarize
+    from ..params import load_config
+    from . import UsageError
+
+    config = load_config(args.config) if args.config else None
+    data = load_run(args.bag)
+    summary = summarize(data, config, skip_s=args.skip)
+    if args.out is not None:
+        out = ensure_outdir(args.out)
+        (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
+        if args.report:
+            if config is None:
+                raise UsageError("--report needs --config (the run's parameter files)")
+            from ..report import write_report
+
+            summary["report"] = str(write_report(data, config, summary, out))
+    if args.json:
+        print_json(summary)
+    else:
+        if data.report is not None and not data.report.complete:
+            print(data.report.describe())
+        print(f"{args.bag}: {summary['samples']} samples, {summary['duration_s']:g} s, step {summary['step_s']:g} s")
+        for dof, peaks in summary.get("spectral_peaks", {}).items():
+            txt = ", ".join(f"{p['frequency_hz']:.2f} Hz{' (' + p['label'] + ')' if p['label'] else ''}"
+                            for p in peaks[:3])
+            print(f"  {dof:10s} peaks: {txt}")
+        if "report" in summary:
+            print(f"report: {summary['report']}")
+    return 0

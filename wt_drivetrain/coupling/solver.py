@@ -1,0 +1,424 @@
+"""In-process coupled solver: aero + drivetrain + generator on a fixed coupling step.
+
+One step ``[t_k, t_k + dt]`` follows the contract (:mod:`.contract`): from the drivetrain state at
+``t_k`` the aero and generator components return the torques held over the step (zero-order hold)
+and advance their own states; the drivetrain then advances *exactly* (matrix-exponential ZOH,
+:func:`wt_drivetrain.drivetrain.discrete.discretize`), so the mechanics has no step-size stability
+limit; the step only bounds how finely the exchanged torques are sampled.
+
+Two equivalent execution paths, bit-for-bit identical (tested):
+
+* ``stepwise``: calls each component's ``step()`` (what the ROS nodes do, one process each);
+* ``fused`` (default): the same three numba kernels called inside one compiled loop — no Python
+  per step, hence hundreds of times real time.
+
+Drive-train variants (``drivetrain.model``):
+
+* ``kinematic``: the turbine spins; speeds and angles are absolute, the run starts from the steady
+  operating point where aerodynamic torque balances the generator torque through the gear ratio
+  (found by root finding on the steady torque curves), so there is no start-up transient.
+* ``paper``: the paper's matrix ties the gearbox to ground (no rigid-body mode).  As in the paper,
+  the angles are then deviations about the nominal rotation at the operating point (rotor speed ×
+  speed ratios); aero and generator see nominal speed + deviation, and the run starts undeformed with
+  the torques applied at t = 0 (the transient the paper's Fig. 6 shows).
+"""
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numba
+import numpy as np
+from scipy.optimize import brentq
+
+from ..params import Config, ConfigError
+
+RPM = 2.0 * math.pi / 60.0
+
+
+class StepSizeWarning(UserWarning):
+    """The coupling step does not resolve a natural frequency seen by the exchanged torques."""
+
+
+@numba.njit(cache=True)
+def _fused_loop(n, t0, dt, ref_speed, s_hub, s_gen, pitch, x, gen_state,
+                Ad, b_aero, b_gen, aero_args, gen_args, aero_kernel, gen_kernel, dt_kernel,
+                out_x, out_aero, out_gen, out_gen_state):
+    """``n`` coupled steps; row k of the outputs holds the state at t_k and the torques held over
+    [t_k, t_k + dt]; row n the final state."""
+    nan = math.nan
+    for k in range(n):
+        t = t0 + k * dt
+        hub_speed = x[8] + ref_speed * s_hub
+        hub_angle = x[0] + ref_speed * s_hub * t
+        gen_speed = x[15] + ref_speed * s_gen
+        for i in range(16):
+            out_x[k, i] = x[i]
+        for i in range(4):
+            out_gen_state[k, i] = gen_state[i]
+        ta, thrust, wind, cp, tsr = aero_kernel(t, hub_speed, hub_angle, pitch, *aero_args)
+        tg = gen_kernel(gen_state, t, dt, gen_speed, nan, *gen_args)
+        out_aero[k, 0] = ta
+        out_aero[k, 1] = thrust
+        out_aero[k, 2] = wind
+        out_aero[k, 3] = cp
+        out_aero[k, 4] = tsr
+        out_gen[k] = tg
+        dt_kernel(x, Ad, b_aero, b_gen, ta, tg)
+    for i in range(16):
+        out_x[n, i] = x[i]
+    for i in range(4):
+        out_gen_state[n, i] = gen_state[i]
+
+
+@dataclass
+class SimulationResult:
+    """Time series of one run (SI).  Row k: state at ``t[k]``; torques are those held over
+    ``[t[k], t[k+1]]`` (the last row repeats the previous torques)."""
+
+    config: Config
+    t: np.ndarray                 # [s] (n+1,)
+    angle: np.ndarray             # [rad] (n+1, 8) absolute angles (paper variant: + nominal rotation)
+    speed: np.ndarray             # [rad/s] (n+1, 8)
+    deviation: np.ndarray         # [rad] (n+1, 8) torsional deviation from rigid-body rotation
+    aero_torque: np.ndarray       # [N*m]
+    thrust: np.ndarray            # [N]
+    wind: np.ndarray              # [m/s]
+    cp: np.ndarray                # [-]
+    tsr: np.ndarray               # [-]
+    generator_torque: np.ndarray  # [N*m] on the rotor, + motoring
+    net_torque: np.ndarray        # [N*m] (n+1, 8) J * acceleration = external - elastic
+    load_names: tuple[str, ...]
+    deflections: np.ndarray       # [rad or m] (n+1, n_elements)
+    loads: np.ndarray             # [N*m or N] (n+1, n_elements): shaft torque / force per mesh contact
+    electrical_names: tuple[str, ...]
+    electrical: np.ndarray        # (n+1, 4): slip [-], stator current [A RMS], P [W], Q [var] to grid
+    dof: tuple[str, ...]
+    wall_time_s: float = 0.0
+    metadata: dict = field(default_factory=dict)
+
+    @property
+    def dt(self) -> float:
+        return float(self.t[1] - self.t[0])
+
+    @property
+    def real_time_factor(self) -> float:
+        return float(self.t[-1] - self.t[0]) / self.wall_time_s if self.wall_time_s > 0 else float("inf")
+
+    def load(self, name: str) -> np.ndarray:
+        return self.loads[:, self.load_names.index(name)]
+
+    def write_mcap(self, path: str | Path, namespace: str | None = None, every: int = 1) -> Path:
+        """Write the run as MCAP with the ROS nodes' topics and types (one message per kept step)."""
+        from .. import schema
+        from ..bags import BagWriter
+
+        ns = schema.DEFAULT_NAMESPACE if namespace is None else namespace
+        top = {k: schema.topic_name(k, ns) for k in schema.TOPIC_BY_KEY}
+        dof, loads, elec = list(self.dof), list(self.load_names), list(self.electrical_names)
+        stamps = np.round(self.t * 1e9).astype(np.int64)
+        with BagWriter(path, metadata={"source": "wt_drivetrain in-process solver",
+                                       **{k: str(v) for k, v in self.metadata.items()}}) as w:
+            for k in range(0, len(self.t), max(1, int(every))):
+                ns_k = int(stamps[k])
+                w.write_raw(top["clock"], schema.CLOCK, _enc(w, schema.CLOCK, schema.clock(ns_k)), ns_k)
+                w.write(top["joint_states"], schema.JOINT_STATE,
+                        schema.joint_state(ns_k, dof, self.angle[k], self.speed[k], self.net_torque[k]), ns_k)
+                w.write(top["torsion"], schema.JOINT_STATE,
+                        schema.joint_state(ns_k, dof, self.deviation[k]), ns_k)
+                w.write(top["loads"], schema.JOINT_STATE,
+                        schema.joint_state(ns_k, loads, self.deflections[k], (), self.loads[k]), ns_k)
+                w.write(top["aero_wrench"], schema.WRENCH_STAMPED,
+                        schema.wrench_stamped(ns_k, self.aero_torque[k], self.thrust[k]), ns_k)
+                w.write(top["wind"], schema.VECTOR3_STAMPED, schema.vector3_stamped(ns_k, self.wind[k]), ns_k)
+                w.write(top["generator_wrench"], schema.WRENCH_STAMPED,
+                        schema.wrench_stamped(ns_k, self.generator_torque[k]), ns_k)
+                w.write(top["electrical"], schema.JOINT_STATE, schema.joint_state(ns_k, elec, self.electrical[k]), ns_k)
+        return Path(path)
+
+    def write_csv(self, path: str | Path, every: int = 1) -> Path:
+        """All series as one CSV (header row with units)."""
+        cols = {"t [s]": self.t}
+        for i, d in enumerate(self.dof):
+            cols[f"angle_{d} [rad]"] = self.angle[:, i]
+        for i, d in enumerate(self.dof):
+            cols[f"speed_{d} [rad/s]"] = self.speed[:, i]
+        for i, d in enumerate(self.dof):
+            cols[f"deviation_{d} [rad]"] = self.deviation[:, i]
+        cols.update({"aero_torque [N*m]": self.aero_torque, "thrust [N]": self.thrust, "wind [m/s]": self.wind,
+                     "generator_torque [N*m]": self.generator_torque})
+        for i, n in enumerate(self.load_names):
+            cols[f"load_{n}"] = self.loads[:, i]
+        for i, n in enumerate(self.electrical_names):
+            cols[f"{n}"] = self.electrical[:, i]
+        data = np.column_stack(list(cols.values()))[:: max(1, int(every))]
+        np.savetxt(path, data, delimiter=",", header=",".join(cols), comments="")
+        return Path(path)
+
+
+def _enc(writer, msg_type, msg):
+    """CDR bytes of a small message (uses the writer's cached encoder)."""
+    enc = writer._encoders.get(msg_type)
+    if enc is None:
+        from mcap_ros2._dynamic import serialize_dynamic
+
+        from .. import schema
+
+        enc = serialize_dynamic(msg_type, schema.message_definition(msg_type))[msg_type]
+        writer._encoders[msg_type] = enc
+    return enc(msg)
+
+
+def check_duration(duration: float, dt: float) -> int:
+    """Number of steps; errors for a non-positive duration or a step that does not divide it."""
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        raise ConfigError(f"simulation.duration = {duration!r} s: must be > 0")
+    n = round(duration / dt)
+    if n < 1 or abs(n * dt - duration) > 1e-9 * max(1.0, duration):
+        raise ConfigError(f"simulation.step = {dt!r} s does not divide simulation.duration = {duration!r} s "
+                          f"({duration / dt:.6g} steps); choose a duration that is a multiple of the step")
+    return int(n)
+
+
+def port_frequency_bound(model, share: float = 1e-3) -> float:
+    """Highest natural frequency [Hz] whose mode moves the torque ports (hub or generator) noticeably.
+
+    A mode is *seen* by the exchanged torques if its mass-normalised shape has
+    ``J_hub φ_hub² + J_gen φ_gen²`` above ``share`` (its kinetic-energy share at the ports).
+    """
+    from ..drivetrain.modal import modal_analysis
+
+    res = modal_analysis(model)
+    J = np.diag(model.J)
+    seen = [f for f, phi in zip(res.frequencies_hz, res.shapes.T)
+            if J[0] * phi[0] ** 2 + J[-1] * phi[-1] ** 2 > share]
+    return float(max(seen)) if seen else 0.0
+
+
+def check_step(model, dt: float) -> float:
+    """Refuse a coupling step that cannot sample the port-visible modes (dt > 1/(2 f)), warn above
+    1/(10 f); returns the bound 1/(2 f) [s].  The mechanics itself is exact for any step."""
+    f = port_frequency_bound(model)
+    if f <= 0:
+        return math.inf
+    bound = 1.0 / (2.0 * f)
+    if dt > bound:
+        raise ConfigError(f"simulation.step = {dt!r} s: above the bound 1/(2 f) = {bound:.3g} s set by the "
+                          f"{f:.1f} Hz mode seen at the hub/generator; allowed <= {bound:.3g} s")
+    if dt > bound / 5:
+        warnings.warn(f"simulation.step = {dt:g} s resolves the {f:.1f} Hz port-visible mode with fewer than "
+                      f"10 steps per period (recommended <= {bound / 5:.3g} s)", StepSizeWarning, stacklevel=3)
+    return bound
+
+
+class Simulation:
+    """Coupled aero + drivetrain + generator; build from a :class:`~wt_drivetrain.params.Config`."""
+
+    def __init__(self, config: Config):
+        from ..aero.component import AeroComponent
+        from ..drivetrain import DrivetrainComponent
+        from ..generator.component import GeneratorComponent
+
+        self.config = config
+        self.dt = config.simulation.step
+        self.drivetrain = DrivetrainComponent(config)
+        model = self.drivetrain.model
+        self.model = model
+        self.step_bound = check_step(model, self.dt)
+        self.aero = AeroComponent(config)
+        self.pitch = float(config.operating.pitch)
+        self.ratios = np.asarray(self._speed_ratios(config), float)
+        ratio = float(self.ratios[-1])
+        omega0 = config.operating.rotor_speed * RPM
+        self.initial_note = ""
+        if model.rigid_body_shape is not None:  # kinematic: spinning, absolute angles
+            self.ref_speed = 0.0
+            omega, note = self._steady_rotor_speed(omega0, ratio)
+            self.initial_note = note
+            ta0 = self._aero_torque(omega)
+            self.drivetrain.initialise(ta0, omega)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                self.generator = GeneratorComponent(config, initial_speed=omega * ratio, warn=False)
+            from ..generator.component import check_operating_point
+
+            msg = check_operating_point(self.generator.machine, omega * ratio).message
+            if msg:
+                from ..generator.component import OperatingPointWarning
+
+                warnings.warn(msg, OperatingPointWarning, stacklevel=2)
+        else:  # paper: deviations about the nominal rotation
+            self.ref_speed = omega0
+            self.generator = GeneratorComponent(config, initial_speed=omega0 * ratio)
+            self.initial_note = ("paper variant: angles about the nominal rotation at "
+                                 f"{config.operating.rotor_speed:g} rpm, torques applied at t = 0")
+
+    @staticmethod
+    def _speed_ratios(config: Config) -> np.ndarray:
+        from ..drivetrain.model import speed_ratios
+
+        return speed_ratios(config.drivetrain)
+
+    def _aero_torque(self, omega: float) -> float:
+        from ..aero.component import aero_step_kernel
+
+        return float(aero_step_kernel(0.0, omega, 0.0, self.pitch, *self.aero.kernel_args())[0])
+
+    def _gen_torque_steady(self, speed: float) -> float:
+        from ..generator.steady import equivalent_circuit, slip_of_speed
+
+        m = self.generator_machine()
+        return equivalent_circuit(m, slip_of_speed(m, speed)).torque
+
+    def generator_machine(self):
+        from ..generator.machine import machine_from_params
+
+        return machine_from_params(self.config.generator)
+
+    def _steady_rotor_speed(self, omega0: float, ratio: float) -> tuple[float, str]:
+        """Rotor speed [rad/s] where T_aero(ω) + G·T_gen(G·ω) = 0, searched near ``omega0``."""
+        def residual(w):
+            return self._aero_torque(w) + ratio * self._gen_torque_steady(w * ratio)
+
+        grid = omega0 * np.linspace(0.7, 1.3, 61)
+        r = np.array([residual(w) for w in grid])
+        roots = [brentq(residual, a, b, xtol=1e-12) for a, b, ra, rb in zip(grid, grid[1:], r, r[1:])
+                 if ra == 0 or ra * rb < 0]
+        # a stable equilibrium has d(residual)/dω < 0 (more speed -> net braking torque)
+        stable = [w for w in roots if residual(w * (1 + 1e-6)) < residual(w * (1 - 1e-6))]
+        if stable:
+            w = min(stable, key=lambda v: abs(v - omega0))
+            return w, f"steady operating point {w / RPM:.4f} rpm (operating.rotor_speed = {omega0 / RPM:g} rpm)"
+        warnings.warn(
+            f"no stable steady operating point within ±30 % of operating.rotor_speed = {omega0 / RPM:g} rpm "
+            f"(aero and generator torques do not balance through the gear ratio {ratio:.3f}); the run starts "
+            "at that speed with the aerodynamic torque's static twist and will accelerate or decelerate",
+            RuntimeWarning, stacklevel=3)
+        return omega0, "no steady operating point: start at operating.rotor_speed with a transient"
+
+    # --------------------------------------------------------------------------------------------
+    def run(self, duration: float | None = None, *, method: str = "fused", progress: bool = False) -> SimulationResult:
+        """Simulate ``duration`` [s] (default ``simulation.duration``) and return the series."""
+        from ..aero.component import aero_step_kernel
+        from ..drivetrain.component import drivetrain_step_kernel
+        from ..generator.models import generator_step_kernel
+
+        duration = self.config.simulation.duration if duration is None else duration
+        n = check_duration(duration, self.dt)
+        dt = self.dt
+        x = self.drivetrain.state
+        gen_state = self.generator.state
+        Ad, b_aero, b_gen = self.drivetrain.matrices(dt)
+        out_x = np.empty((n + 1, 16))
+        out_aero = np.empty((n + 1, 5))
+        out_gen = np.empty(n + 1)
+        out_gs = np.empty((n + 1, 4))
+        s_hub, s_gen = float(self.ratios[0]), float(self.ratios[-1])
+        t_wall = time.perf_counter()
+        if method == "fused":
+            chunks = _chunks(n, progress)
+            done = 0
+            for m, bar in chunks:
+                _fused_loop(m, done * dt, dt, self.ref_speed, s_hub, s_gen, self.pitch, x, gen_state, Ad, b_aero,
+                            b_gen, self.aero.kernel_args(), self.generator.kernel_args(), aero_step_kernel,
+                            generator_step_kernel, drivetrain_step_kernel, out_x[done:done + m + 1],
+                            out_aero[done:done + m], out_gen[done:done + m], out_gs[done:done + m + 1])
+                done += m
+                if bar is not None:
+                    bar.update(m)
+            if progress and chunks:
+                chunks[-1][1].close()
+        elif method == "stepwise":
+            self._run_stepwise(n, out_x, out_aero, out_gen, out_gs, s_hub, s_gen)
+        else:
+            raise ValueError(f"method = {method!r}: allowed 'fused', 'stepwise'")
+        wall = time.perf_counter() - t_wall
+        out_aero[n] = out_aero[n - 1]
+        out_gen[n] = out_gen[n - 1]
+        return self._result(n, out_x, out_aero, out_gen, out_gs, wall)
+
+    def _run_stepwise(self, n, out_x, out_aero, out_gen, out_gs, s_hub, s_gen) -> None:
+        """The same coupling through the components' ``step()`` methods (what the nodes call)."""
+        from .contract import AeroInput, DrivetrainInput, GeneratorInput
+
+        dt, x = self.dt, self.drivetrain.state
+        for k in range(n):
+            t = k * dt
+            out_x[k] = x
+            out_gs[k] = self.generator.state
+            a = self.aero.step(t, dt, AeroInput(rotor_speed=x[8] + self.ref_speed * s_hub,
+                                                rotor_azimuth=x[0] + self.ref_speed * s_hub * t, pitch=self.pitch))
+            g = self.generator.step(t, dt, GeneratorInput(speed=x[15] + self.ref_speed * s_gen))
+            out_aero[k] = (a.torque, a.thrust, a.wind_speed, a.cp, a.tsr)
+            out_gen[k] = g.torque
+            self.drivetrain.step(t, dt, DrivetrainInput(a.torque, g.torque))
+        out_x[n] = x
+        out_gs[n] = self.generator.state
+
+    def _result(self, n, out_x, out_aero, out_gen, out_gs, wall) -> SimulationResult:
+        from ..drivetrain.model import DOF_NAMES
+        from ..generator.models import ELECTRICAL_FIELDS
+
+        model = self.model
+        t = np.arange(n + 1) * self.dt
+        phi, phid = out_x[:, :8], out_x[:, 8:]
+        ref = self.ref_speed * self.ratios
+        angle = phi + np.outer(t, ref)
+        speed = phid + ref
+        from ..drivetrain.modal import torsional_deviation
+
+        deviation = torsional_deviation(model, phi)
+        ext = np.zeros_like(phi)
+        ext[:, 0] = out_aero[:, 0]
+        ext[:, 7] = out_gen
+        net = ext - phi @ np.asarray(model.C).T - phid @ np.asarray(model.D).T
+        names = tuple(e.name for e in model.elements)
+        B = np.array([e.b for e in model.elements])          # (n_el, 8)
+        k = np.array([e.k for e in model.elements])
+        defl = phi @ B.T
+        loads = defl * k
+        # electrical outputs from the stored flux states (off the hot path)
+        from ..generator.models import generator_electrical_kernel
+
+        elec_full = np.empty((n + 1, len(ELECTRICAL_FIELDS)))
+        args = self.generator.kernel_args()
+        for i in range(n + 1):
+            elec_full[i] = generator_electrical_kernel(out_gs[i], t[i], float(speed[i, 7]), *args)
+        fi = {f: j for j, f in enumerate(ELECTRICAL_FIELDS)}
+        i_rms = np.hypot(elec_full[:, fi["is_re"]], elec_full[:, fi["is_im"]]) / math.sqrt(2.0)
+        electrical = np.column_stack([elec_full[:, fi["slip"]], i_rms, elec_full[:, fi["active_power"]],
+                                      elec_full[:, fi["reactive_power"]]])
+        return SimulationResult(
+            config=self.config, t=t, angle=angle, speed=speed, deviation=deviation,
+            aero_torque=out_aero[:, 0].copy(), thrust=out_aero[:, 1].copy(), wind=out_aero[:, 2].copy(),
+            cp=out_aero[:, 3].copy(), tsr=out_aero[:, 4].copy(), generator_torque=out_gen, net_torque=net,
+            load_names=names, deflections=defl, loads=loads,
+            electrical_names=("slip", "stator_current", "active_power", "reactive_power"), electrical=electrical,
+            dof=tuple(DOF_NAMES), wall_time_s=wall,
+            metadata={"drivetrain_model": model.variant, "step_s": self.dt, "initial": self.initial_note},
+        )
+
+
+def _chunks(n: int, progress: bool):
+    """Split a run into pieces for a progress bar (tqdm); one piece without it."""
+    if not progress:
+        return [(n, None)]
+    from tqdm import tqdm
+
+    bar = tqdm(total=n, unit="step", unit_scale=True, desc="simulate", leave=False)
+    size = max(1000, n // 100)
+    out = []
+    left = n
+    while left > 0:
+        m = min(size, left)
+        out.append((m, bar))
+        left -= m
+    return out
+
+
+def simulate(config: Config, duration: float | None = None, **kw) -> SimulationResult:
+    """Convenience: ``Simulation(config).run(duration)``."""
+    return Simulation(config).run(duration, **kw)
