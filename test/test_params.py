@@ -13,7 +13,9 @@ from wt_drivetrain.params import ConfigError, config_from_ros_parameters, flatte
 def test_paper_tables_loaded(paper_yaml):
     c = load_config(paper_yaml)
     assert c.rotor.n_blades == 3 and c.rotor.diameter == 56.0
-    assert c.drivetrain.inertia_hub == 4.18e6 and c.drivetrain.mesh_stiffness_stage2 == 2.02e9
+    assert c.drivetrain.inertia_hub == 4.18e6
+    # Table II prints Cg2 = 2.02e9 N/m; the config uses 2.02e8 (docs/drivetrain.md gives the evidence)
+    assert c.drivetrain.mesh_stiffness_stage2 == 2.02e8
     assert c.generator.pole_pairs == 2 and c.generator.voltage == 380.0
     # Table II quotes the gear ratio 34.654; it must follow from the radii with the ring fixed.
     assert c.drivetrain.gear_ratio == pytest.approx(34.654, abs=5e-4)
