@@ -12,7 +12,7 @@ from wt_drivetrain.coupling.contract import GeneratorInput
 from wt_drivetrain.generator import (GeneratorComponent, OperatingPointWarning, equivalent_circuit,
                                      generator_electrical_kernel, generator_steady_state_kernel,
                                      generator_step_kernel, kernel_args_of, machine_from_params,
-                                     operating_speed, pullout, simulate_constant_speed, speed_of_slip)
+                                     operating_speed, pullout, settling_time, simulate_constant_speed, speed_of_slip)
 from wt_drivetrain.generator.models import full_matrix, reduced_coefficients
 from wt_drivetrain.params import ConfigError, load_config
 
@@ -29,8 +29,9 @@ def args_for(cfg, model):
     return ((0.0 if model == "full" else 1.0),) + kernel_args_of(cfg.generator)[1:]
 
 
-def ode_torque_after(cfg, model, speed, t_end=4.0, dt=1e-3):
+def ode_torque_after(cfg, model, speed, dt=1e-3):
     """Direct-on-line start from zero flux, run to steady state with the step kernel."""
+    t_end = round(max(4.0, settling_time(machine_from_params(cfg.generator), speed, model)), 3)
     st = np.zeros(4)
     tq = simulate_constant_speed(st, 0.0, dt, int(round(t_end / dt)), speed, *args_for(cfg, model))
     e = generator_electrical_kernel(st, t_end, speed, *args_for(cfg, model))
@@ -48,7 +49,7 @@ def test_inductances_and_voltage_convention(paper_yaml):
 
 
 @pytest.mark.parametrize("model", ["full", "reduced"])
-@pytest.mark.parametrize("slip", [-0.05, -0.02, -0.005, 0.005, 0.02, 0.05, "paper"])
+@pytest.mark.parametrize("slip", [-0.05, -0.02, -0.005, 0.0, 0.005, 0.02, 0.05, 1.0, "paper"])
 def test_ode_steady_state_matches_equivalent_circuit(paper_yaml, model, slip):
     cfg = load_config(paper_yaml)
     m = machine_from_params(cfg.generator)
@@ -56,8 +57,9 @@ def test_ode_steady_state_matches_equivalent_circuit(paper_yaml, model, slip):
     s = (m.w_supply - m.pole_pairs * speed) / m.w_supply
     ec = equivalent_circuit(m, s)
     t_ode, e = ode_torque_after(cfg, model, speed)
-    assert t_ode == pytest.approx(ec.torque, rel=5e-3)
-    assert t_ode == pytest.approx(ec.torque, rel=1e-8)  # in fact exact up to round-off
+    tol = 1e-9 * abs(pullout(m).torque_motoring)  # for slip 0 (zero torque)
+    assert t_ode == pytest.approx(ec.torque, rel=5e-3, abs=tol)
+    assert t_ode == pytest.approx(ec.torque, rel=1e-8, abs=tol)  # in fact exact up to round-off
     assert math.hypot(e[2], e[3]) / math.sqrt(2) == pytest.approx(ec.stator_current, rel=1e-6)
     assert e[8] == pytest.approx(ec.active_power, rel=1e-6)
     assert e[9] == pytest.approx(ec.reactive_power, rel=1e-6)

@@ -11,11 +11,12 @@ from .component import (GeneratorComponent, OperatingPointCheck, OperatingPointW
 from .machine import Machine, machine_from_params, voltage_amplitude
 from .models import (ELECTRICAL_FIELDS, generator_electrical_kernel, generator_steady_state_kernel,
                      generator_step_kernel, simulate_constant_speed)
-from .steady import Pullout, SteadyPoint, equivalent_circuit, pullout, slip_of_speed, speed_of_slip, torque_speed_curve
+from .steady import (Pullout, SteadyPoint, eigenvalues, equivalent_circuit, pullout, settling_time, slip_of_speed,
+                     speed_of_slip, torque_speed_curve)
 
 __all__ = [
     "ELECTRICAL_FIELDS", "GeneratorComponent", "Machine", "OperatingPointCheck", "OperatingPointWarning", "Pullout",
-    "SteadyPoint", "check_operating_point", "equivalent_circuit", "generator_electrical_kernel",
+    "SteadyPoint", "check_operating_point", "eigenvalues", "equivalent_circuit", "settling_time", "generator_electrical_kernel",
     "generator_steady_state_kernel", "generator_step_kernel", "kernel_args_of", "machine_from_params",
     "operating_speed", "pullout", "simulate_constant_speed", "slip_of_speed", "speed_of_slip",
     "torque_speed_curve", "voltage_amplitude",

@@ -107,3 +107,25 @@ def speed_of_slip(m: Machine, slip: float, f: float | None = None) -> float:
 def torque_speed_curve(m: Machine, speeds: np.ndarray) -> np.ndarray:
     """Equivalent-circuit torque [N m] at each mechanical speed [rad/s]."""
     return np.array([equivalent_circuit(m, slip_of_speed(m, float(w))).torque for w in np.asarray(speeds)])
+
+
+def eigenvalues(m: Machine, speed: float, model: str = "full") -> np.ndarray:
+    """Eigenvalues [1/s] of the flux ODE at constant ``speed`` [rad/s]: eq. (20) (2) or eq. (22) (1).
+
+    ``Im/(2 pi)`` are the oscillation frequencies of the free response in the synchronous frame
+    (stator mode ~ -w_e, rotor mode ~ -(w_e - w_r)); ``-1/Re`` the time constants.
+    """
+    from .models import full_matrix, reduced_coefficients
+
+    wr = m.pole_pairs * speed
+    if model == "full":
+        a11, a12, a21, a22 = full_matrix(m.rs, m.rr, m.lm, m.lss, m.lrr, m.w_supply, wr)
+        return np.linalg.eigvals(np.array([[a11, a12], [a21, a22]]))
+    a, *_ = reduced_coefficients(m.rs, m.rr, m.lm, m.lss, m.lrr, m.w_supply, wr)
+    return np.array([a])
+
+
+def settling_time(m: Machine, speed: float, model: str = "full", decades: float = 14.0) -> float:
+    """Time [s] for the slowest flux mode to decay by 10**-decades (about 32 time constants)."""
+    rate = float(np.abs(eigenvalues(m, speed, model).real).min())
+    return decades * math.log(10.0) / rate
