@@ -37,7 +37,8 @@ class Element:
     spring between two bodies), 'mesh' (gear tooth contact) or 'ground' (a tooth contact whose
     other member is fixed, e.g. a planet against the ring in the paper variant);
     ``k``: stiffness of one copy [N*m/rad or N/m]; ``n``: number of copies [-];
-    ``b``: influence vector (8,) [- or m], deflection ``delta = b . phi`` [rad or m].
+    ``b``: influence vector (8,) for the drive train (any length for small test models)
+    [- or m], deflection ``delta = b . phi`` [rad or m].
     """
 
     name: str
@@ -50,7 +51,7 @@ class Element:
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise ValueError(f"element {self.name}: kind {self.kind!r} not in {KINDS}")
-        b = np.array(self.b, dtype=float).reshape(N_DOF)
+        b = np.array(self.b, dtype=float).reshape(-1)
         b.setflags(write=False)
         object.__setattr__(self, "b", b)
 
@@ -81,32 +82,36 @@ class Element:
         return self.n * self.k * np.outer(self.b, self.b)
 
 
-def influence(coefficients: Mapping[int, float]) -> np.ndarray:
-    """Influence vector (8,) from {dof index: coefficient}."""
-    b = np.zeros(N_DOF)
+def influence(coefficients: Mapping[int, float], n_dof: int = N_DOF) -> np.ndarray:
+    """Influence vector (n_dof,) from {dof index: coefficient}."""
+    b = np.zeros(n_dof)
     for i, c in coefficients.items():
         b[i] += c
     return b
 
 
-def shaft(name: str, k: float, i: int, j: int, doc: str = "") -> Element:
+def shaft(name: str, k: float, i: int, j: int, doc: str = "", n_dof: int = N_DOF) -> Element:
     """Torsional shaft of stiffness ``k`` [N*m/rad] between DOF ``i`` and ``j``: twist ``phi_i - phi_j``."""
-    return Element(name, "shaft", k, 1, influence({i: 1.0, j: -1.0}), doc)
+    return Element(name, "shaft", k, 1, influence({i: 1.0, j: -1.0}, n_dof), doc)
 
 
-def mesh(name: str, k: float, n: int, coefficients: Mapping[int, float], doc: str = "") -> Element:
+def mesh(name: str, k: float, n: int, coefficients: Mapping[int, float], doc: str = "",
+         n_dof: int = N_DOF) -> Element:
     """Tooth contact of stiffness ``k`` [N/m] (``n`` copies) with deflection ``sum c_i phi_i`` [m]."""
-    return Element(name, "mesh", k, n, influence(coefficients), doc)
+    return Element(name, "mesh", k, n, influence(coefficients, n_dof), doc)
 
 
-def ground(name: str, k: float, n: int, coefficients: Mapping[int, float], doc: str = "") -> Element:
-    """Tooth contact against a fixed member (``n`` copies), deflection ``sum c_i phi_i`` [m]."""
-    return Element(name, "ground", k, n, influence(coefficients), doc)
+def ground(name: str, k: float, n: int, coefficients: Mapping[int, float], doc: str = "",
+           n_dof: int = N_DOF) -> Element:
+    """Spring to a fixed member (``n`` copies), deflection ``sum c_i phi_i`` [m or rad]."""
+    return Element(name, "ground", k, n, influence(coefficients, n_dof), doc)
 
 
-def stiffness_matrix(elements: Iterable[Element]) -> np.ndarray:
+def stiffness_matrix(elements: Iterable[Element], n_dof: int | None = None) -> np.ndarray:
     """C = sum_e n_e k_e b_e b_e^T (8, 8) [N*m/rad], symmetric positive semi-definite by construction."""
-    C = np.zeros((N_DOF, N_DOF))
+    elements = list(elements)
+    n = n_dof if n_dof is not None else (len(elements[0].b) if elements else N_DOF)
+    C = np.zeros((n, n))
     for e in elements:
         C += e.stiffness_contribution()
     return 0.5 * (C + C.T)

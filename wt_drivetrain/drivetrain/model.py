@@ -66,7 +66,23 @@ class DrivetrainModel:
     gear_ratio: float
     speed_ratios: np.ndarray
     rigid_body_shape: np.ndarray | None
-    params: DrivetrainParams
+    params: DrivetrainParams | None
+
+    @classmethod
+    def from_elements(cls, J: np.ndarray, elements: tuple[Element, ...], *,
+                      rigid_body_shape: np.ndarray | None = None, D: np.ndarray | None = None,
+                      dof_names: tuple[str, ...] | None = None, variant: str = "custom") -> "DrivetrainModel":
+        """A model of any size from its inertia matrix ``J`` [kg*m^2] and springs (small analytic
+        cases, tests): C = sum n k b b^T; ``rigid_body_shape`` the null vector of C, if any."""
+        J = np.atleast_2d(np.asarray(J, float))
+        n = J.shape[0]
+        C = stiffness_matrix(elements, n)
+        D = np.zeros((n, n)) if D is None else np.asarray(D, float)
+        s = None if rigid_body_shape is None else np.asarray(rigid_body_shape, float)
+        ratios = s / s[0] if s is not None else np.ones(n)
+        return cls(variant=variant, dof_names=dof_names or tuple(f"dof{i}" for i in range(n)), J=J, C=C, D=D,
+                   elements=tuple(elements), gear_ratio=float(ratios[-1]), speed_ratios=ratios,
+                   rigid_body_shape=s, params=None)
 
     def element(self, name: str) -> Element:
         for e in self.elements:
@@ -191,12 +207,14 @@ def kinematic_elements(p: DrivetrainParams) -> tuple[Element, ...]:
 
 
 def damping_matrix(J: np.ndarray, C: np.ndarray, zeta: float = 0.0, alpha: float = 0.0,
-                   beta: float = 0.0) -> np.ndarray:
+                   beta: float = 0.0, rigid_body_shape: np.ndarray | None = None) -> np.ndarray:
     """D [N*m*s/rad] = alpha J + beta C + J Phi diag(2 zeta w_i) Phi^T J.
 
     ``zeta`` [-]: modal damping ratio of every elastic mode (mass-normalised shapes Phi, w_i [rad/s];
     the rigid-body mode has w = 0 and stays undamped); ``alpha`` [1/s], ``beta`` [s]: Rayleigh.
-    Note ``alpha J`` also damps the rigid-body rotation (a drag to ground).
+    Note ``alpha J`` also damps the rigid-body rotation (a drag to ground).  With a
+    ``rigid_body_shape`` s the modal part is projected so that it exerts exactly no torque on the
+    rigid rotation (``D_modal s = 0``).
     """
     D = alpha * J + beta * C
     if zeta > 0.0:
@@ -204,7 +222,12 @@ def damping_matrix(J: np.ndarray, C: np.ndarray, zeta: float = 0.0, alpha: float
         w = np.sqrt(np.clip(w2, 0.0, None))
         w[w2 < 1e-9 * np.max(np.abs(w2))] = 0.0
         JV = J @ V
-        D = D + JV @ np.diag(2.0 * zeta * w) @ JV.T
+        Dm = JV @ np.diag(2.0 * zeta * w) @ JV.T
+        if rigid_body_shape is not None:
+            s = np.asarray(rigid_body_shape, float)
+            P = np.eye(len(s)) - np.outer(s, s @ J) / (s @ J @ s)   # removes the rigid component
+            Dm = P.T @ Dm @ P
+        D = D + Dm
     return 0.5 * (D + D.T)
 
 
@@ -222,8 +245,9 @@ def assemble(params: DrivetrainParams | Config | Mapping[str, Any], variant: str
     elements = paper_elements(p) if variant == "paper" else kinematic_elements(p)
     J = inertia_matrix(p)
     C = stiffness_matrix(elements)
-    D = damping_matrix(J, C, p.modal_damping_ratio, p.rayleigh_alpha, p.rayleigh_beta)
     s = speed_ratios(p)
+    D = damping_matrix(J, C, p.modal_damping_ratio, p.rayleigh_alpha, p.rayleigh_beta,
+                       s if variant == "kinematic" else None)
     s.setflags(write=False)
     for a in (J, C, D):
         a.setflags(write=False)

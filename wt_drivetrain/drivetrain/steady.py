@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..params import ConfigError
-from .model import GENERATOR, HUB, DrivetrainModel
+from .model import DrivetrainModel
 
 
 @dataclass(frozen=True, eq=False)
@@ -44,8 +44,8 @@ def steady_state(model: DrivetrainModel, aero_torque: float, rotor_speed: float 
     damping = D @ s * rotor_speed
     t_gen = -(aero_torque - float(s @ damping)) / model.gear_ratio
     F = np.zeros(len(s))
-    F[HUB] += aero_torque
-    F[GENERATOR] += t_gen
+    F[0] += aero_torque     # hub
+    F[-1] += t_gen          # generator
     F -= damping
     phi_e = np.zeros(len(s))
     phi_e[1:] = np.linalg.solve(np.asarray(model.C)[1:, 1:], F[1:])
