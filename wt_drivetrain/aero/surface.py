@@ -1,0 +1,120 @@
+"""Fast runtime path: Cp(lambda, theta), Cq(lambda, theta), Ct(lambda, theta) surfaces from the BEM.
+
+The steady BEM (:mod:`wt_drivetrain.aero.bem`, paper eqs. 4-16) is solved once on a uniform grid of
+tip-speed ratio lambda = omega R / U (0 .. ``aero.surface_tsr_max``, step ``aero.surface_tsr_step``)
+and pitch theta (``aero.surface_pitch_min .. max``, step ``aero.surface_pitch_step`` [deg]).  The
+coefficients are dimensionless (the polar does not depend on Reynolds number), so
+
+    torque Q = Cq 1/2 rho pi R^3 U^2,   thrust T = Ct 1/2 rho pi R^2 U^2,   Cp = lambda Cq.
+
+Cq is tabulated directly so that the torque is defined at lambda = 0 (start-up).  Lookup is bilinear
+(:func:`bilinear`, ``numba.njit``) and clamps lambda and theta to the grid.  Error vs the direct solve:
+see docs/aero.md (measured by ``test/test_aero.py::test_surface_matches_direct_solve``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from ..params import Config
+from .bem import BemOptions, blade_from_rotor, coefficient_grid
+from .polar import polar_for
+
+
+@dataclass(frozen=True, eq=False)
+class CoefficientSurface:
+    tsr: np.ndarray         # [-] uniform grid
+    pitch_deg: np.ndarray   # [deg] uniform grid
+    cp: np.ndarray          # [-] (n_tsr, n_pitch)
+    cq: np.ndarray          # [-]
+    ct: np.ndarray          # [-]
+    n_failed: np.ndarray    # not-converged elements per grid point
+    radius: float           # [m]
+
+    def kernel_args(self) -> tuple:
+        """(tsr0, dtsr, pitch0 [deg], dpitch [deg], cp, cq, ct) for :func:`bilinear`."""
+        return (float(self.tsr[0]), float(self.tsr[1] - self.tsr[0]), float(self.pitch_deg[0]),
+                float(self.pitch_deg[1] - self.pitch_deg[0]), self.cp, self.cq, self.ct)
+
+    def lookup(self, tsr, pitch_deg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(Cp, Cq, Ct) at tip-speed ratio(s) and pitch(es) [deg] (broadcast, vectorised)."""
+        x0, dx, y0, dy, cp, cq, ct = self.kernel_args()
+        lam, th = np.broadcast_arrays(np.asarray(tsr, float), np.asarray(pitch_deg, float))
+        return (_bilinear_many(x0, dx, y0, dy, cp, lam.ravel(), th.ravel()).reshape(lam.shape),
+                _bilinear_many(x0, dx, y0, dy, cq, lam.ravel(), th.ravel()).reshape(lam.shape),
+                _bilinear_many(x0, dx, y0, dy, ct, lam.ravel(), th.ravel()).reshape(lam.shape))
+
+    def write_csv(self, path: str | Path) -> None:
+        """Long-format CSV: tsr, pitch_deg, cp, cq, ct, n_failed."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with path.open("w") as fh:
+            fh.write("# wt_drivetrain BEM coefficient surface (paper eqs. 4-16); Q = cq*0.5*rho*pi*R^3*U^2\n")
+            fh.write("tsr,pitch_deg,cp,cq,ct,n_failed\n")
+            for i, lam in enumerate(self.tsr):
+                for j, th in enumerate(self.pitch_deg):
+                    fh.write(f"{lam:.4f},{th:.4f},{self.cp[i, j]:.6g},{self.cq[i, j]:.6g},"
+                             f"{self.ct[i, j]:.6g},{int(self.n_failed[i, j])}\n")
+
+
+@numba.njit(cache=True)
+def bilinear(x0, dx, y0, dy, table, x, y):
+    """Bilinear interpolation of ``table[i, j]`` at (x0 + i dx, y0 + j dy); clamps to the grid."""
+    nx, ny = table.shape
+    sx = (x - x0) / dx
+    sy = (y - y0) / dy
+    if not sx > 0.0:
+        sx = 0.0
+    if sx > nx - 1.0:
+        sx = nx - 1.0
+    if not sy > 0.0:
+        sy = 0.0
+    if sy > ny - 1.0:
+        sy = ny - 1.0
+    i = min(int(sx), nx - 2)
+    j = min(int(sy), ny - 2)
+    u = sx - i
+    v = sy - j
+    return ((1.0 - u) * ((1.0 - v) * table[i, j] + v * table[i, j + 1])
+            + u * ((1.0 - v) * table[i + 1, j] + v * table[i + 1, j + 1]))
+
+
+@numba.njit(cache=True)
+def _bilinear_many(x0, dx, y0, dy, table, xs, ys):
+    out = np.empty(xs.shape[0])
+    for k in range(xs.shape[0]):
+        out[k] = bilinear(x0, dx, y0, dy, table, xs[k], ys[k])
+    return out
+
+
+def _grid(lo, hi, step):
+    n = int(math.floor((hi - lo) / step + 1e-9)) + 1
+    return lo + step * np.arange(n)
+
+
+_CACHE: dict = {}
+
+
+def build_surface(config: Config, tsr=None, pitch_deg=None, **option_overrides) -> CoefficientSurface:
+    """Solve the BEM on the (tsr, pitch) grid of ``config.aero`` (or the given 1-D uniform grids)."""
+    ap = config.aero
+    tsr = _grid(0.0, ap.surface_tsr_max, ap.surface_tsr_step) if tsr is None else np.asarray(tsr, float)
+    pitch_deg = (_grid(ap.surface_pitch_min, ap.surface_pitch_max, ap.surface_pitch_step)
+                 if pitch_deg is None else np.asarray(pitch_deg, float))
+    opts = BemOptions.from_params(ap, **option_overrides)
+    polar = polar_for(config.rotor)
+    key = (config.rotor, opts, tsr.tobytes(), pitch_deg.tobytes(), id(polar))
+    if key in _CACHE:
+        return _CACHE[key]
+    blade = blade_from_rotor(config.rotor, opts.n_elements)
+    U = 10.0  # [m/s] any: the coefficients are dimensionless (Reynolds-independent polar)
+    cp, cq, ct, nf = coefficient_grid(tsr, pitch_deg, U, config.rotor.air_density, blade.r, blade.dr, blade.chord,
+                                      blade.twist, blade.radius, blade.hub_radius, blade.n_blades,
+                                      *opts.kernel_args(), *polar.kernel_args())
+    surf = CoefficientSurface(tsr, pitch_deg, cp, cq, ct, nf, blade.radius)
+    _CACHE[key] = surf
+    return surf
