@@ -64,6 +64,19 @@
         dip_depth: 0.0                  # [-]      fraction of the voltage lost during the dip
         frequency_step_time: 1.0        # [s]      time of the frequency step
         frequency_step: 0.0             # [Hz]     0 = no frequency step
+    aero:                               # BEM options (wt_drivetrain.aero, docs/aero.md)
+      n_elements: 30                    # [-]      blade elements per blade
+      tip_loss: true                    # [-]      Prandtl tip loss
+      hub_loss: true                    # [-]      Prandtl hub loss
+      high_induction: buhl              # [-]      Buhl (2005) correction for a > 0.4 ('none' = eq. 15)
+      relaxation: 0.5                   # [-]      under-relaxation of the a, a' iteration
+      tolerance: 1.0e-6                 # [-]      convergence tolerance on a, a'
+      max_iterations: 200               # [-]      iteration bound
+      use_surface: true                 # [-]      runtime path: Cp/Cq/Ct(lambda, pitch) lookup
+    wind:                               # paper: uniform steady inflow at operating.wind_speed
+      kind: steady                      # [-]      steady | step | ramp | gust | turbulent
+      shear_exponent: 0.0               # [-]      power-law shear (0 = uniform, as the paper)
+      tower_shadow: false               # [-]      tower shadow off (as the paper)
     simulation:
       step: 0.001                       # [s]      coupling step
       duration: 30.0                    # [s]
