@@ -13,6 +13,12 @@ PACKAGE = "wt_drivetrain"
 # Executables: `ros2 run wt_drivetrain <name>`.  The CLI is also exposed under its own name.
 EXECUTABLES = {
     "wt-drivetrain": "wt_drivetrain.cli:main",
+    "aero_node": "wt_drivetrain.nodes.aero:main",
+    "drivetrain_node": "wt_drivetrain.nodes.drivetrain:main",
+    "generator_node": "wt_drivetrain.nodes.generator:main",
+    "clock_node": "wt_drivetrain.nodes.clock:main",
+    "recorder_node": "wt_drivetrain.nodes.recorder:main",
+    "player_node": "wt_drivetrain.nodes.player:main",
 }
 
 setup(

@@ -1,0 +1,375 @@
+"""Shared machinery of the wt_drivetrain nodes (no physics here).
+
+* start-up: ``rclpy.init`` with our own SIGINT/SIGTERM handlers, a node that declares every
+  parameter of ``--params-file`` (dotted names ``drivetrain.inertia_hub``), validation through
+  :func:`wt_drivetrain.params.config_from_ros_parameters` with the CLI's messages (exit code 2);
+* :class:`FastLoop`: one rcl wait set over the node's subscriptions, taking *every* queued message
+  after each wake-up (no executor, no per-spin wait-set rebuild in Python);
+* diagnostics on ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``), at most once per wall second
+  plus on every state change;
+* lockstep helpers: step index <-> stamp, QoS profiles, the run-mode parameters.
+
+Lockstep protocol (see docs/ros.md): the drivetrain publishes its state stamped ``t_k``; aero and
+generator answer with torques stamped ``t_k`` (matched by stamp); the drivetrain advances when both
+are in.  Every publisher of a per-step topic waits, before its first message, until its writer has
+matched all the readers the run requires (so nothing is published into the void).  With the
+recorder in the loop, it acknowledges the last complete step on ``recorder/ack`` every ``ack_every``
+steps and the drivetrain never runs more than ``window`` steps ahead of that acknowledgement.
+"""
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import signal
+import sys
+import time
+from typing import Any, Callable
+
+from ..params import Config, ConfigError, config_from_ros_parameters
+from .. import schema
+
+# Coupling-internal topics (not in schema.TOPICS, not recorded by default); relative to the namespace.
+#: recorder -> drivetrain flow control: rosgraph_msgs/Clock = sim time of the last complete step recorded
+ACK_TOPIC = "recorder/ack"
+#: drivetrain -> aero, generator: the port states they need (sensor_msgs/JointState, names 'hub',
+#: 'generator': position = angle [rad], velocity = speed [rad/s]), published first on the critical path
+SPEEDS_TOPIC = "drivetrain/speeds"
+INTERNAL_TOPICS = {"ack": ACK_TOPIC, "speeds": SPEEDS_TOPIC}
+
+#: Per-step topics in lockstep: the publisher's writer keeps this many samples (must exceed the
+#: recorder window); the readers too.
+STEP_DEPTH = 2000
+
+EXIT_OK, EXIT_ERROR, EXIT_CONFIG = 0, 1, 2
+
+
+def step_qos():
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STEP_DEPTH,
+                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+
+def latest_qos():
+    """Real-time mode: only the newest sample matters."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+
+def qos_yaml_of(profile) -> str:
+    """rosbag2 ``offered_qos_profiles`` text of an rclpy QoSProfile."""
+    from .. import bags
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
+
+    return bags.qos_yaml(
+        reliability="reliable" if profile.reliability == ReliabilityPolicy.RELIABLE else "best_effort",
+        durability="transient_local" if profile.durability == DurabilityPolicy.TRANSIENT_LOCAL else "volatile",
+        depth=int(profile.depth),
+        history="keep_all" if profile.history == HistoryPolicy.KEEP_ALL else "keep_last")
+
+
+def message_class(type_name: str):
+    """rclpy message class of 'pkg/msg/Type'."""
+    import importlib
+
+    pkg, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def stamp_ns_of_cdr(data: bytes) -> int | None:
+    """Sim time of a raw CDR message whose first field is a builtin_interfaces/Time or a Header
+    (every message of ours): bytes 4..12 after the encapsulation header; None if not little-endian."""
+    if len(data) < 12 or data[1] != 1:
+        return None
+    sec = int.from_bytes(data[4:8], "little", signed=True)
+    nsec = int.from_bytes(data[8:12], "little")
+    return sec * 1_000_000_000 + nsec
+
+
+class Stop(Exception):
+    """End the node's main loop: ``code`` is the process exit status."""
+
+    def __init__(self, code: int, reason: str):
+        super().__init__(reason)
+        self.code = code
+        self.reason = reason
+
+
+class FastLoop:
+    """Wait on a fixed set of subscriptions and dispatch every queued message to its handler."""
+
+    def __init__(self, node) -> None:
+        self.node = node
+        self._entries: list[tuple[Any, Any, Callable, bool]] = []
+        self._ws = None
+        self._stack = contextlib.ExitStack()
+
+    def add(self, topic: str, msg_type, handler: Callable[[Any], None], qos, raw: bool = False):
+        sub = self.node.create_subscription(msg_type, topic, lambda m: None, qos, raw=raw)
+        self._entries.append((sub, sub.handle, handler, raw))
+        self._ws = None
+        return sub
+
+    def _build(self) -> None:
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+        self._stack.close()
+        self._stack = contextlib.ExitStack()
+        for _sub, handle, _h, _r in self._entries:
+            self._stack.enter_context(handle)
+        ctx = self.node.context
+        self._stack.enter_context(ctx.handle)
+        self._ws = _rclpy.WaitSet(len(self._entries), 0, 0, 0, 0, 0, ctx.handle)
+
+    def spin_once(self, timeout_s: float) -> int:
+        """Wait up to ``timeout_s`` for messages; handle all queued ones; return how many."""
+        if self._ws is None:
+            self._build()
+        ws = self._ws
+        ws.clear_entities()
+        for _sub, handle, _h, _r in self._entries:
+            ws.add_subscription(handle)
+        ws.wait(max(0, int(timeout_s * 1e9)))
+        ready = ws.get_ready_entities("subscription")
+        n = 0
+        if ready:
+            for sub, handle, handler, raw in self._entries:
+                if handle.pointer in ready:
+                    while True:
+                        info = handle.take_message(sub.msg_type, raw)
+                        if info is None:
+                            break
+                        handler(info[0])
+                        n += 1
+        return n
+
+    def poll(self) -> int:
+        """Handle whatever is queued without blocking."""
+        return self.spin_once(0.0)
+
+    def close(self) -> None:
+        self._stack.close()
+        self._ws = None
+
+
+class WtNode:
+    """Base of every node: parameters, config, signals, diagnostics, fast loop."""
+
+    #: node name (also the process name in the launcher's messages)
+    NAME = "wt_node"
+    #: whether the physics config is needed (False for player)
+    NEEDS_CONFIG = True
+
+    def __init__(self, argv: list[str] | None = None) -> None:
+        import rclpy
+        from rclpy.node import Node
+        from rclpy.signals import SignalHandlerOptions
+
+        argv = list(sys.argv if argv is None else argv)
+        self.stop_signal: str | None = None
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._on_signal)
+        self.node = Node(self.NAME, allow_undeclared_parameters=True,
+                         automatically_declare_parameters_from_overrides=True)
+        self.log = self.node.get_logger()
+        self.namespace = str(self.param("namespace", schema.DEFAULT_NAMESPACE))
+        self.mode = str(self.param("mode", "lockstep"))
+        if self.mode not in ("lockstep", "realtime"):
+            raise ConfigError(f"mode = {self.mode!r}: must be one of 'lockstep', 'realtime'")
+        self.timeout = float(self.param("timeout", 10.0))
+        if not self.timeout > 0:
+            raise ConfigError(f"timeout = {self.timeout!r} s: out of range, allowed > 0 [s]")
+        self.record = bool(self.param("record", False))
+        if not self.node.has_parameter("use_sim_time"):
+            self.node.declare_parameter("use_sim_time", True)
+        self.config: Config | None = None
+        if self.NEEDS_CONFIG:
+            flat = {k: p.value for k, p in self.node.get_parameters_by_prefix("").items()}
+            self.config = config_from_ros_parameters(flat)
+            self.dt = self.config.simulation.step
+            self.dt_ns = int(round(self.dt * 1e9))
+            if abs(self.dt_ns - self.dt * 1e9) > 1e-3:
+                raise ConfigError(f"simulation.step = {self.dt!r} s: must be a whole number of nanoseconds")
+            self.n_steps = int(round(self.config.simulation.duration / self.dt))
+            if self.n_steps < 1:
+                raise ConfigError(f"simulation.duration = {self.config.simulation.duration!r} s: "
+                                  f"shorter than one step ({self.dt} s)")
+        self.loop = FastLoop(self.node)
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self._diag_pub = self.node.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._diag_last = 0.0
+        self._diag_level_last = -1
+        self.stats: dict[str, Any] = {}
+        self.sim_ns = 0
+        self.t_start = time.monotonic()
+
+    # -------------------------------------------------------------------------------------------
+    def param(self, name: str, default: Any) -> Any:
+        """A node setting (not part of the physics config), declared with ``default`` if not given."""
+        node = self.node
+        if node.has_parameter(name):
+            value = node.get_parameter(name).value
+            if value is None:
+                return default
+            if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+                return float(value)
+            return value
+        node.declare_parameter(name, default)
+        return default
+
+    def topic(self, key: str) -> str:
+        if key in INTERNAL_TOPICS:
+            ns = "/" + self.namespace.strip("/") if self.namespace.strip("/") else ""
+            return f"{ns}/{INTERNAL_TOPICS[key]}"
+        return schema.topic_name(key, self.namespace)
+
+    def _on_signal(self, signum, _frame) -> None:
+        self.stop_signal = signal.Signals(signum).name
+
+    def check_signal(self) -> None:
+        if self.stop_signal is not None:
+            raise Stop(EXIT_OK, f"stopped by {self.stop_signal}")
+
+    # -------------------------------------------------------------------------------------------
+    def k_of(self, t_ns: int) -> int:
+        """Step index of a stamp (exact multiple of the step in lockstep)."""
+        return (t_ns + self.dt_ns // 2) // self.dt_ns
+
+    def t_of(self, k: int) -> float:
+        """Sim time [s] handed to the components' ``step`` (the in-process solver's ``k * dt``)."""
+        return k * self.dt
+
+    @staticmethod
+    def set_stamp(header_or_time, t_ns: int) -> None:
+        s = header_or_time.stamp if hasattr(header_or_time, "stamp") else header_or_time
+        s.sec, s.nanosec = divmod(t_ns, 1_000_000_000)
+
+    def wait_for_readers(self, pubs: list[tuple[Any, int, str]]) -> None:
+        """Block (logging what is missing) until each publisher has matched ``n`` readers."""
+        last_log = -1e9
+        while True:
+            missing = [(p, n, who) for p, n, who in pubs if p.get_subscription_count() < n]
+            if not missing:
+                return
+            self.check_signal()
+            now = time.monotonic()
+            if now - last_log > 2.0:
+                text = "; ".join(f"{p.topic_name} has {p.get_subscription_count()}/{n} readers (waiting for {who})"
+                                 for p, n, who in missing)
+                self.log.info(f"waiting: {text}")
+                self.diagnostics(1, f"waiting for {', '.join(who for _p, _n, who in missing)}", force=True)
+                last_log = now
+            self.loop.spin_once(0.02)
+
+    # -------------------------------------------------------------------------------------------
+    def diagnostics(self, level: int, message: str, values: dict | None = None, force: bool = False) -> None:
+        """Publish this node's status (level 0 OK, 1 WARN, 2 ERROR) at most 1/s unless forced/changed."""
+        now = time.monotonic()
+        if not force and level == self._diag_level_last and now - self._diag_last < 1.0:
+            return
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+        arr = DiagnosticArray()
+        self.set_stamp(arr.header, self.sim_ns)
+        st = DiagnosticStatus()
+        st.level = bytes([level])
+        st.name = f"wt_drivetrain/{self.NAME}"
+        st.message = message
+        st.hardware_id = self.namespace
+        kv = {"mode": self.mode, "sim_time": f"{self.sim_ns / 1e9:.6f}",
+              "wall_time": f"{now - self.t_start:.3f}"}
+        kv.update(self.stats)
+        if values:
+            kv.update(values)
+        st.values = [KeyValue(key=str(k), value=str(v)) for k, v in kv.items()]
+        arr.status = [st]
+        self._diag_pub.publish(arr)
+        self._diag_last = now
+        self._diag_level_last = level
+
+    def reject(self, what: str, detail: str) -> None:
+        """Count and report an invalid input message (never forwarded)."""
+        self.stats["rejected"] = self.stats.get("rejected", 0) + 1
+        self.stats["last_rejected"] = f"{what}: {detail}"
+        self.log.warning(f"rejected {what}: {detail}")
+        self.diagnostics(1, f"rejected invalid input {what}: {detail}", force=True)
+
+    # -------------------------------------------------------------------------------------------
+    def run(self) -> int:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+    def linger(self, pubs, timeout_s: float = 2.0) -> None:
+        """Before exiting: let reliable readers acknowledge what was published."""
+        from rclpy.duration import Duration
+
+        deadline = time.monotonic() + timeout_s
+        for p in pubs:
+            left = max(0.0, deadline - time.monotonic())
+            try:
+                p.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+            except Exception:  # noqa: BLE001 - best effort at shutdown
+                pass
+
+    def close(self) -> None:
+        import rclpy
+
+        self.loop.close()
+        try:
+            self.node.destroy_node()
+        finally:
+            if rclpy.ok():
+                rclpy.shutdown()
+
+
+def finite(*values: float) -> bool:
+    for v in values:
+        if not math.isfinite(v):
+            return False
+    return True
+
+
+def main_for(cls: type[WtNode], argv: list[str] | None = None) -> int:
+    """Process entry point: build, run, report; exit codes 0 ok, 1 run error, 2 bad config."""
+    name = cls.NAME
+    node = None
+    try:
+        try:
+            node = cls(argv)
+        except (ConfigError, ValueError) as exc:
+            print(f"{name}: error: {exc}", file=sys.stderr, flush=True)
+            return EXIT_CONFIG
+        try:
+            code = node.run()
+        except Stop as stop:
+            code = stop.code
+            if code == EXIT_OK:
+                node.log.info(stop.reason)
+            else:
+                node.log.error(stop.reason)
+                print(f"{name}: error: {stop.reason}", file=sys.stderr, flush=True)
+                with contextlib.suppress(Exception):
+                    node.diagnostics(2, stop.reason, force=True)
+                    node.linger([node._diag_pub], 0.3)
+        except KeyboardInterrupt:
+            code = EXIT_OK
+        return int(code)
+    finally:
+        if node is not None:
+            with contextlib.suppress(Exception):
+                node.close()
+        else:
+            with contextlib.suppress(Exception):
+                import rclpy
+
+                if rclpy.ok():
+                    rclpy.shutdown()
+
+
+def env_summary() -> str:
+    return (f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '')} "
+            f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '')}")

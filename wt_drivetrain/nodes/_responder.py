@@ -1,0 +1,132 @@
+"""Common loop of the nodes that answer the drivetrain's state (aero, generator).
+
+Lockstep: every state stamped ``t_k`` is answered exactly once, in step order, with outputs stamped
+``t_k`` (the values held over ``[t_k, t_k+1]``); a gap in the stamps is an error (cannot happen with
+the reliable QoS), a repeated stamp is ignored.  Real-time: only the newest state is answered, skipped
+states are counted as staleness.  The node exits 0 after answering the last step of the run.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+from .. import schema
+from ._base import EXIT_OK, Stop, WtNode, latest_qos, step_qos
+
+
+class ResponderNode(WtNode):
+    #: (topic key, message class name, readers needed besides the recorder)
+    OUTPUTS: tuple[tuple[str, str, int], ...] = ()
+    #: who reads our main output (for the waiting message)
+    CONSUMER = "drivetrain_node"
+
+    def __init__(self, argv=None) -> None:
+        super().__init__(argv)
+        from sensor_msgs.msg import JointState
+
+        from ..coupling.solver import Simulation
+
+        self.dof_names = ("hub", "generator")
+        # The in-process solver's set-up (steady operating point, initial states): the same numbers.
+        self.sim = Simulation(self.config)
+        qos = step_qos() if self.mode == "lockstep" else latest_qos()
+        self.pubs = {}
+        for key, cls, _n in self.OUTPUTS:
+            self.pubs[key] = self.node.create_publisher(_cls(cls), self.topic(key), qos)
+        self.pending: dict[int, object] = {}
+        self.next_k = 0
+        self.answered = -1
+        self.stats.update(steps=0, skipped=0, rejected=0)
+        self.loop.add(self.topic("speeds"), JointState, self._on_state, qos)
+        self.setup()
+
+    # hooks ---------------------------------------------------------------------------------------
+    def setup(self) -> None:
+        raise NotImplementedError
+
+    def answer(self, k: int, t_ns: int, velocity, position) -> None:
+        """Step the component for state ``k`` and publish the outputs stamped ``t_ns``."""
+        raise NotImplementedError
+
+    # -------------------------------------------------------------------------------------------
+    def _on_state(self, msg) -> None:
+        t_ns = schema.stamp_to_ns(msg.header.stamp)
+        k = self.k_of(t_ns)
+        if k < self.next_k:
+            return                      # duplicate / old: already answered
+        if len(msg.velocity) != len(self.dof_names) or len(msg.position) != len(self.dof_names):
+            self.reject("drivetrain state", f"t={t_ns / 1e9:.6f} s: {len(msg.velocity)} speeds, "
+                        f"{len(msg.position)} angles, expected {len(self.dof_names)}")
+            return
+        if not all(math.isfinite(v) for v in msg.velocity) or not all(math.isfinite(v) for v in msg.position):
+            self.reject("drivetrain state", f"t={t_ns / 1e9:.6f} s: non-finite value")
+            return
+        if self.mode == "realtime":
+            self.pending.clear()
+        self.pending[k] = msg
+
+    def _process(self) -> None:
+        if self.mode == "realtime":
+            if not self.pending:
+                return
+            k = max(self.pending)
+            msg = self.pending.pop(k)
+            self.stats["skipped"] += max(0, k - self.next_k)
+            self._answer(k, msg)
+            return
+        while self.next_k in self.pending:
+            self._answer(self.next_k, self.pending.pop(self.next_k))
+        if self.pending and min(self.pending) > self.next_k:
+            gap = min(self.pending)
+            raise Stop(1, f"lockstep gap: got the drivetrain state for t={gap * self.dt:.6f} s before "
+                          f"t={self.next_k * self.dt:.6f} s (message lost?)")
+
+    def _answer(self, k: int, msg) -> None:
+        t_ns = k * self.dt_ns
+        self.sim_ns = t_ns
+        self.answer(k, t_ns, msg.velocity, msg.position)
+        self.answered = k
+        self.next_k = k + 1
+        self.stats["steps"] += 1
+        self.last_progress = time.monotonic()
+
+    def run(self) -> int:
+        readers = [(self.pubs[key], n + (1 if self.record else 0),
+                    ", ".join(w for w in ((self.CONSUMER if n else ""), ("recorder_node" if self.record else "")) if w))
+                   for key, _c, n in self.OUTPUTS if n + (1 if self.record else 0) > 0]
+        if self.mode == "lockstep":
+            self.wait_for_readers(readers)
+        self.log.info(f"ready ({self.mode}); waiting for the drivetrain state on {self.topic('speeds')} "
+                      f"(drivetrain_node)")
+        last_log = time.monotonic()
+        self.last_progress = time.monotonic()
+        final = self.n_steps - 1
+        while True:
+            self.check_signal()
+            self.loop.spin_once(0.05)
+            self._process()
+            now = time.monotonic()
+            if self.answered >= final:
+                self.log.info(f"run complete: answered {self.stats['steps']} steps up to "
+                              f"t={self.answered * self.dt:.6f} s")
+                self.diagnostics(0, "run complete", force=True)
+                self.linger(list(self.pubs.values()) + [self._diag_pub], 5.0)
+                return EXIT_OK
+            if self.answered < 0:
+                if now - last_log > 5.0:
+                    self.log.info(f"waiting for the drivetrain state on {self.topic('speeds')} "
+                                  f"(drivetrain_node)")
+                    self.diagnostics(1, "waiting for drivetrain_node", force=True)
+                    last_log = now
+                continue
+            if now - self.last_progress > self.timeout:
+                raise Stop(1, f"no drivetrain state for t={self.next_k * self.dt:.6f} s on "
+                              f"{self.topic('speeds')} within {self.timeout:g} s "
+                              f"(drivetrain_node stalled or died)")
+            self.diagnostics(0, "running")
+
+
+def _cls(name: str):
+    from ._base import message_class
+
+    return message_class(name)

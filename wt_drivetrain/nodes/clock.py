@@ -1,0 +1,105 @@
+"""clock_node: the fixed-rate simulation clock on ``/clock`` (rosgraph_msgs/Clock).
+
+* lockstep: follows the drivetrain's state stamps (``drivetrain/joint_states``), publishing ``/clock``
+  every ``clock_every`` steps (default 1: the coupling rate) - off the critical path, so the clock
+  never slows the coupling and its ticks are exactly the steps' times;
+* real-time: paces the run, one tick per ``clock_every`` steps at wall time x ``real_time_factor``;
+  late ticks (deadline overruns) are counted and published on /diagnostics.
+
+    ros2 run wt_drivetrain clock_node --ros-args --params-file config/paper.yaml
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+from .. import schema
+from ._base import EXIT_OK, Stop, WtNode, latest_qos, main_for, step_qos
+
+
+class ClockNode(WtNode):
+    NAME = "clock_node"
+
+    def __init__(self, argv=None) -> None:
+        super().__init__(argv)
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import JointState
+
+        self.every = int(self.param("clock_every", 1))
+        if self.every < 1:
+            raise ValueError(f"clock_every = {self.every!r} steps: out of range, allowed >= 1")
+        self.rtf = float(self.param("real_time_factor", 1.0))
+        if not self.rtf > 0:
+            raise ValueError(f"real_time_factor = {self.rtf!r}: out of range, allowed > 0")
+        self.msg = Clock()
+        self.pub = self.node.create_publisher(Clock, "/clock", step_qos())
+        self.last_k = -1
+        self.final_k = self.n_steps
+        self.stats.update(ticks=0, overruns=0)
+        if self.mode == "lockstep":
+            self.loop.add(self.topic("joint_states"), JointState, self._on_state, step_qos())
+
+    def _tick(self, k: int) -> None:
+        t_ns = k * self.dt_ns
+        self.msg.clock.sec, self.msg.clock.nanosec = divmod(t_ns, 1_000_000_000)
+        self.pub.publish(self.msg)
+        self.sim_ns = t_ns
+        self.stats["ticks"] += 1
+
+    def _on_state(self, msg) -> None:
+        k = self.k_of(schema.stamp_to_ns(msg.header.stamp))
+        if k <= self.last_k:
+            return
+        self.last_k = k
+        if k % self.every == 0:
+            self._tick(k)
+
+    def run(self) -> int:
+        if self.record:
+            self.wait_for_readers([(self.pub, 1, "recorder_node")])
+        if self.mode == "lockstep":
+            self.log.info(f"lockstep: /clock follows {self.topic('joint_states')} (drivetrain_node), "
+                          f"every {self.every} step(s)")
+            last = time.monotonic()
+            while self.last_k < self.final_k:
+                self.check_signal()
+                if self.loop.spin_once(0.05):
+                    last = time.monotonic()
+                elif self.last_k >= 0 and time.monotonic() - last > self.timeout:
+                    raise Stop(1, f"no drivetrain state after t={self.last_k * self.dt:.6f} s within "
+                                  f"{self.timeout:g} s (drivetrain_node stalled or died)")
+                self.diagnostics(0, "following the drivetrain" if self.last_k >= 0 else "waiting for drivetrain_node")
+        else:
+            self.run_realtime()
+        self.diagnostics(0, "run complete", force=True)
+        self.linger([self.pub, self._diag_pub], 5.0)
+        return EXIT_OK
+
+    def run_realtime(self) -> None:
+        # start when the drivetrain listens to /clock
+        self.wait_for_readers([(self.pub, 1, "drivetrain_node")])
+        period = self.every * self.dt / self.rtf
+        self.log.info(f"real time: tick every {period * 1e3:.3f} ms wall (x{self.rtf:g})")
+        t0 = time.monotonic()
+        j = 0
+        while j * self.every <= self.final_k:
+            self.check_signal()
+            due = t0 + j * period
+            now = time.monotonic()
+            if now < due:
+                self.loop.spin_once(min(due - now, 0.05)) if self.loop._entries else time.sleep(min(due - now, 0.05))
+                continue
+            if now - due > period:
+                self.stats["overruns"] += 1
+            self._tick(min(j * self.every, self.final_k))
+            j += 1
+            self.diagnostics(1 if self.stats["overruns"] else 0, "pacing")
+        self.log.info(f"real time: {self.stats['ticks']} ticks, {self.stats['overruns']} overruns")
+
+
+def main(argv=None) -> int:
+    return main_for(ClockNode, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

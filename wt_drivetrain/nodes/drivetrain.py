@@ -1,0 +1,278 @@
+"""drivetrain_node: the 8-DOF torsional drive train (a thin wrapper over DrivetrainComponent).
+
+Subscribes ``aero/wrench`` and ``generator/wrench`` (torque.x), publishes ``drivetrain/speeds`` (the
+port states aero and generator need, first, on the critical path), then ``drivetrain/joint_states``,
+``drivetrain/torsion`` and ``drivetrain/loads`` of the step just completed (off the critical path).
+
+Lockstep (default): step k completes only when both torques stamped ``t_k`` are in (matched by
+stamp); with ``record:=true`` it also never runs more than ``window`` steps ahead of the recorder's
+acknowledgement.  Real-time (``mode:=realtime``): steps on each ``/clock`` tick with the latest
+torques, counting overruns and stale inputs.
+
+    ros2 run wt_drivetrain drivetrain_node --ros-args --params-file config/paper.yaml
+"""
+from __future__ import annotations
+
+import array
+import math
+import sys
+import time
+
+import numpy as np
+
+from .. import schema
+from ..coupling.contract import DrivetrainInput
+from ._base import EXIT_OK, Stop, WtNode, latest_qos, main_for, step_qos
+
+
+def _jointstate(names):
+    from sensor_msgs.msg import JointState
+
+    m = JointState()
+    m.name = list(names)
+    return m
+
+
+def _buf(msg, field: str, n: int) -> np.ndarray:
+    """Preallocate ``msg.<field>`` as array('d', n zeros) and return a numpy view writing into it."""
+    a = array.array("d", bytes(8 * n))
+    setattr(msg, field, a)
+    return np.frombuffer(a, dtype=np.float64)
+
+
+class DrivetrainNode(WtNode):
+    NAME = "drivetrain_node"
+
+    def __init__(self, argv=None) -> None:
+        super().__init__(argv)
+        from geometry_msgs.msg import WrenchStamped
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import JointState
+
+        from ..coupling.solver import Simulation
+        from ..drivetrain import DOF_NAMES
+
+        self.window = int(self.param("window", 200))
+        self.rtf = float(self.param("real_time_factor", 1.0))
+        if not 1 <= self.window < 1900:
+            raise ValueError(f"window = {self.window!r} steps: out of range, allowed 1 .. 1899")
+        self.sim = Simulation(self.config)          # the solver's set-up: identical initial state
+        self.dtc = self.sim.drivetrain
+        model = self.sim.model
+        self.x = self.dtc.state                     # advanced in place by the component
+        self.x_prev = np.empty_like(self.x)
+        self.ref = self.sim.ref_speed * self.sim.ratios
+        self.s_hub, self.s_gen = float(self.sim.ratios[0]), float(self.sim.ratios[-1])
+        self.C_T = np.ascontiguousarray(np.asarray(model.C).T)
+        self.D_T = np.ascontiguousarray(np.asarray(model.D).T)
+        self.B_T = np.ascontiguousarray(np.array([e.b for e in model.elements]).T)
+        self.k_el = np.array([e.k for e in model.elements])
+        self.sr = np.asarray(model.speed_ratios)
+        self.ext = np.zeros((1, 8))
+        names = tuple(DOF_NAMES)
+        el_names = tuple(e.name for e in model.elements)
+        qos = step_qos() if self.mode == "lockstep" else latest_qos()
+        self.qos = qos
+        # preallocated messages; numpy views write straight into their arrays
+        self.m_speeds = _jointstate(("hub", "generator"))
+        self.v_sp_pos, self.v_sp_vel = _buf(self.m_speeds, "position", 2), _buf(self.m_speeds, "velocity", 2)
+        self.m_js = _jointstate(names)
+        self.v_js_pos, self.v_js_vel, self.v_js_eff = (_buf(self.m_js, f, 8) for f in ("position", "velocity", "effort"))
+        self.m_tor = _jointstate(names)
+        self.v_tor = _buf(self.m_tor, "position", 8)
+        self.m_loads = _jointstate(el_names)
+        self.v_ld_pos, self.v_ld_eff = _buf(self.m_loads, "position", len(el_names)), _buf(self.m_loads, "effort", len(el_names))
+        self.p_speeds = self.node.create_publisher(JointState, self.topic("speeds"), qos)
+        self.p_js = self.node.create_publisher(JointState, self.topic("joint_states"), qos)
+        self.p_tor = self.node.create_publisher(JointState, self.topic("torsion"), qos)
+        self.p_loads = self.node.create_publisher(JointState, self.topic("loads"), qos)
+        self.torques: dict[str, dict[int, float]] = {"aero": {}, "generator": {}}
+        self.latest = {"aero": (-1, math.nan), "generator": (-1, math.nan)}
+        self.loop.add(self.topic("aero_wrench"), WrenchStamped, lambda m: self._on_torque("aero", m), qos)
+        self.loop.add(self.topic("generator_wrench"), WrenchStamped, lambda m: self._on_torque("generator", m), qos)
+        self.ack_k = 0
+        if self.record and self.mode == "lockstep":
+            self.loop.add(self.topic("ack"), Clock, self._on_ack, step_qos())
+        self.tick_k = -1
+        if self.mode == "realtime":
+            self.loop.add("/clock", Clock, self._on_clock, latest_qos())
+        self.stats.update(steps=0, rejected=0, overruns=0, stale_inputs=0, window_waits=0)
+
+    # inputs -------------------------------------------------------------------------------------
+    def _on_torque(self, which: str, msg) -> None:
+        t_ns = schema.stamp_to_ns(msg.header.stamp)
+        k = self.k_of(t_ns)
+        tq = msg.wrench.torque.x
+        if not math.isfinite(tq):
+            self.reject(f"{which} torque", f"t={t_ns / 1e9:.6f} s: torque.x = {tq!r} (not finite)")
+            return
+        if self.mode == "lockstep":
+            if k >= self.k:
+                self.torques[which][k] = tq
+        elif k >= self.latest[which][0]:
+            self.latest[which] = (k, tq)
+
+    def _on_ack(self, msg) -> None:
+        self.ack_k = max(self.ack_k, self.k_of(schema.stamp_to_ns(msg.clock)))
+
+    def _on_clock(self, msg) -> None:
+        self.tick_k = max(self.tick_k, self.k_of(schema.stamp_to_ns(msg.clock)))
+
+    # outputs ------------------------------------------------------------------------------------
+    def _publish_speeds(self, k: int) -> None:
+        x, t = self.x, self.t_of(k)
+        ref_speed = self.sim.ref_speed
+        # exactly the in-process solver's expressions for the aero / generator inputs
+        self.v_sp_pos[0] = x[0] + ref_speed * self.s_hub * t
+        self.v_sp_pos[1] = x[7] + ref_speed * self.s_gen * t
+        self.v_sp_vel[0] = x[8] + ref_speed * self.s_hub
+        self.v_sp_vel[1] = x[15] + ref_speed * self.s_gen
+        if not (np.isfinite(self.v_sp_pos).all() and np.isfinite(self.v_sp_vel).all()):
+            raise Stop(1, f"non-finite drive-train state at t={t:.6f} s; refusing to publish it")
+        self.set_stamp(self.m_speeds.header, k * self.dt_ns)
+        self.p_speeds.publish(self.m_speeds)
+
+    def _publish_state(self, k: int, x: np.ndarray, ta: float, tg: float) -> None:
+        """joint_states / torsion / loads of state ``x`` at t_k with the torques held over step k."""
+        t = self.t_of(k)
+        phi, phid = x[None, :8], x[None, 8:]
+        self.ext[0, 0] = ta
+        self.ext[0, 7] = tg
+        self.v_js_pos[:] = phi[0] + t * self.ref
+        self.v_js_vel[:] = phid[0] + self.ref
+        self.v_js_eff[:] = (self.ext - phi @ self.C_T - phid @ self.D_T)[0]
+        self.v_tor[:] = (phi - phi[..., :1] * self.sr)[0]
+        defl = (phi @ self.B_T)[0]
+        self.v_ld_pos[:] = defl
+        self.v_ld_eff[:] = defl * self.k_el
+        for v in (self.v_js_pos, self.v_js_vel, self.v_js_eff, self.v_tor, self.v_ld_pos, self.v_ld_eff):
+            if not np.isfinite(v).all():
+                raise Stop(1, f"non-finite drive-train output at t={t:.6f} s; refusing to publish it")
+        t_ns = k * self.dt_ns
+        for m, p in ((self.m_js, self.p_js), (self.m_tor, self.p_tor), (self.m_loads, self.p_loads)):
+            self.set_stamp(m.header, t_ns)
+            p.publish(m)
+        self.sim_ns = t_ns
+
+    # lockstep ------------------------------------------------------------------------------------
+    def _wait(self, what, ready, k: int) -> None:
+        """Spin until ``ready()``; error after ``timeout`` s naming what is missing."""
+        if ready():
+            return
+        deadline = time.monotonic() + self.timeout
+        while not ready():
+            self.check_signal()
+            self.loop.spin_once(0.05)
+            if time.monotonic() > deadline:
+                raise Stop(1, f"no {what()} for t={k * self.dt:.6f} s within {self.timeout:g} s "
+                              f"(peer stalled or died)")
+            self.diagnostics(0, "running")
+
+    def _missing_torques(self) -> str:
+        miss = [f"{w} torque ({self.topic(w + '_wrench')}, {w}_node)" for w in ("aero", "generator")
+                if self.k not in self.torques[w]]
+        return " and ".join(miss) or "torques"
+
+    def run_lockstep(self) -> None:
+        n = self.n_steps
+        readers = [(self.p_speeds, 2, "aero_node, generator_node")]
+        if self.record:
+            readers += [(self.p_js, 2, "clock_node, recorder_node"), (self.p_tor, 1, "recorder_node"),
+                        (self.p_loads, 1, "recorder_node")]
+        self.wait_for_readers(readers)
+        self.log.info(f"inputs: {self.topic('aero_wrench')} (aero_node), {self.topic('generator_wrench')} "
+                      f"(generator_node); lockstep, {n} steps of {self.dt:g} s"
+                      + (f", recorder window {self.window}" if self.record else ""))
+        tq_a, tq_g = self.torques["aero"], self.torques["generator"]
+        self.k = 0
+        self._publish_speeds(0)
+        t0 = time.monotonic()
+        ta = tg = 0.0
+        for k in range(n):
+            self.k = k
+            if k not in tq_a or k not in tq_g:
+                self.loop.poll()
+                self._wait(self._missing_torques, lambda: k in tq_a and k in tq_g, k)
+            ta, tg = tq_a.pop(k), tq_g.pop(k)
+            self.x_prev[:] = self.x
+            self.dtc.step(self.t_of(k), self.dt, DrivetrainInput(ta, tg))
+            if k + 1 < n:
+                if self.record and k + 1 - self.ack_k > self.window:
+                    self.stats["window_waits"] += 1
+                    self._wait(lambda: f"recorder acknowledgement on {self.topic('ack')} (recorder_node)",
+                               lambda: k + 1 - self.ack_k <= self.window, k + 1)
+                self._publish_speeds(k + 1)
+            self._publish_state(k, self.x_prev, ta, tg)
+            self.stats["steps"] = k + 1
+            self.diagnostics(0, "running")
+        self.k = n
+        self._publish_state(n, self.x, ta, tg)
+        wall = time.monotonic() - t0
+        self.log.info(f"RUN-SUMMARY steps={n} wall={wall:.4f} steps_per_s={n / wall:.1f} "
+                      f"rejected={self.stats['rejected']} window_waits={self.stats['window_waits']}")
+
+    # real time ----------------------------------------------------------------------------------
+    def run_realtime(self) -> None:
+        n = self.n_steps
+        self.wait_for_readers([(self.p_speeds, 2, "aero_node, generator_node")])
+        self.k = 0
+        self._publish_speeds(0)
+        self.log.info("real-time mode: waiting for the first torques, then following /clock (clock_node)")
+        self._wait(self._missing_torques_rt, lambda: self.latest["aero"][0] >= 0 and self.latest["generator"][0] >= 0, 0)
+        t0 = time.monotonic()
+        last_tick_wall = time.monotonic()
+        ta = tg = 0.0
+        while self.k < n:
+            self.check_signal()
+            self.loop.spin_once(0.05)
+            now = time.monotonic()
+            if self.tick_k <= self.k:
+                if now - last_tick_wall > self.timeout:
+                    raise Stop(1, f"no /clock tick after t={self.k * self.dt:.6f} s within {self.timeout:g} s "
+                                  "(clock_node stalled or died)")
+                self.diagnostics(0, "running")
+                continue
+            last_tick_wall = now
+            target = min(self.tick_k, n)
+            if target - self.k > 1:
+                self.stats["overruns"] += target - self.k - 1
+            while self.k < target:
+                k = self.k
+                (ka, ta), (kg, tg) = self.latest["aero"], self.latest["generator"]
+                if ka < k or kg < k:
+                    self.stats["stale_inputs"] += 1
+                self.x_prev[:] = self.x
+                self.dtc.step(self.t_of(k), self.dt, DrivetrainInput(ta, tg))
+                self.k = k + 1
+                if self.k < n:
+                    self._publish_speeds(self.k)
+                self._publish_state(k, self.x_prev, ta, tg)
+                self.stats["steps"] = self.k
+            level = 1 if self.stats["overruns"] or self.stats["stale_inputs"] else 0
+            self.diagnostics(level, "running (real time)")
+        self._publish_state(n, self.x, ta, tg)
+        wall = time.monotonic() - t0
+        self.log.info(f"RUN-SUMMARY steps={n} wall={wall:.4f} steps_per_s={n / wall:.1f} "
+                      f"overruns={self.stats['overruns']} stale_inputs={self.stats['stale_inputs']} "
+                      f"rejected={self.stats['rejected']}")
+
+    def _missing_torques_rt(self) -> str:
+        return " and ".join(f"{w} torque ({w}_node)" for w in ("aero", "generator") if self.latest[w][0] < 0)
+
+    def run(self) -> int:
+        self.k = 0
+        if self.mode == "lockstep":
+            self.run_lockstep()
+        else:
+            self.run_realtime()
+        self.diagnostics(0, "run complete", force=True)
+        self.linger([self.p_speeds, self.p_js, self.p_tor, self.p_loads, self._diag_pub], 5.0)
+        return EXIT_OK
+
+
+def main(argv=None) -> int:
+    return main_for(DrivetrainNode, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

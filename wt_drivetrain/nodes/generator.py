@@ -1,0 +1,58 @@
+"""generator_node: induction generator (a thin wrapper over GeneratorComponent).
+
+Subscribes ``drivetrain/speeds`` (generator speed); publishes ``generator/wrench`` (torque.x =
+electromagnetic torque on the rotor [N*m], + along rotation) and ``generator/electrical``
+(JointState named values in position: slip, stator_current [A], active_power [W],
+reactive_power [var]), stamped with the state's time (values held over that step).
+
+    ros2 run wt_drivetrain generator_node --ros-args --params-file config/paper.yaml
+"""
+from __future__ import annotations
+
+import array
+import math
+import sys
+
+from .. import schema
+from ..coupling.contract import GeneratorInput
+from ._base import Stop, main_for
+from ._responder import ResponderNode
+
+
+class GeneratorNode(ResponderNode):
+    NAME = "generator_node"
+    OUTPUTS = (("generator_wrench", schema.WRENCH_STAMPED, 1), ("electrical", schema.JOINT_STATE, 0))
+
+    def setup(self) -> None:
+        from geometry_msgs.msg import WrenchStamped
+        from sensor_msgs.msg import JointState
+
+        self.component = self.sim.generator
+        self.m_wrench = WrenchStamped()
+        self.m_elec = JointState()
+        self.m_elec.name = list(schema.ELECTRICAL_NAMES)
+        self.elec = array.array("d", bytes(8 * len(schema.ELECTRICAL_NAMES)))
+        self.m_elec.position = self.elec
+
+    def answer(self, k, t_ns, velocity, position) -> None:
+        out = self.component.step(self.t_of(k), self.dt, GeneratorInput(speed=velocity[1]))
+        vals = (out.slip, out.stator_current, out.active_power, out.reactive_power)
+        if not (math.isfinite(out.torque) and all(math.isfinite(v) for v in vals)):
+            raise Stop(1, f"generator component returned a non-finite output at t={t_ns / 1e9:.6f} s "
+                          f"(torque {out.torque!r}); refusing to publish it")
+        w = self.m_wrench
+        self.set_stamp(w.header, t_ns)
+        w.wrench.torque.x = out.torque
+        self.pubs["generator_wrench"].publish(w)
+        e = self.elec
+        e[0], e[1], e[2], e[3] = vals
+        self.set_stamp(self.m_elec.header, t_ns)
+        self.pubs["electrical"].publish(self.m_elec)
+
+
+def main(argv=None) -> int:
+    return main_for(GeneratorNode, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
