@@ -173,7 +173,7 @@ def _dip_torque(cfg, model, speed, dt=1e-3, t_end=1.0):
 
 
 def test_dip_near_synchronous_oscillates_at_stator_eigenfrequency(paths):
-    cfg = load_config(paths, DIP)  # generating preset: 20.65 Hz supply
+    cfg = load_config(paths, DIP)  # generating preset: 20.61 Hz supply
     m = machine_from_params(cfg.generator)
     speed = operating_speed(cfg)
     tq = _dip_torque(cfg, "full", speed)

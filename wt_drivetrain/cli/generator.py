@@ -14,7 +14,7 @@ direct-on-line start.  ``--json`` prints::
 Signs: torque on the rotor, + along rotation = motoring (eq. 21), generating < 0; powers are
 delivered TO the supply (generator convention).  Stator current is the RMS phase current.
 Presets: ``config/paper.yaml`` (Table III on the 50 Hz grid: motors at 623.8 rpm) and the overlay
-``config/paper.yaml config/generating.yaml`` (converter-fed at 20.65 Hz, V/f: generates).
+``config/paper.yaml config/generating.yaml`` (converter-fed at 20.61 Hz, V/f: generates).
 """
 from __future__ import annotations
 
