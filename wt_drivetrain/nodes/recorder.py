@@ -1,0 +1,191 @@
+"""recorder_node: writes every simulation topic to one MCAP bag (rosbag2 layout, readable by
+``ros2 bag info/play``, Foxglove, rosbags).
+
+Subscriptions are ``raw`` (rclpy hands over the CDR bytes, written unchanged with
+:meth:`wt_drivetrain.bags.BagWriter.write_raw`); log_time = publish_time = the message's sim stamp.
+Channel metadata carries the offered QoS.  Parameters:
+
+* ``output`` (required): the ``.mcap`` path;
+* ``topics``: regular expressions of topic names to record (default: all of ours, ``schema.TOPICS``);
+  matching foreign topics are discovered from the graph once a second;
+* ``ack_every`` (default 20): in lockstep with ``record:=true`` the recorder acknowledges the last
+  step it has completely recorded on ``recorder/ack`` every that many steps; the drivetrain never
+  runs more than its ``window`` ahead, so with reliable, deep queues nothing can be dropped;
+* in real-time mode gaps in the per-step stamps are counted as drops (diagnostics, final log).
+
+SIGINT / SIGTERM finalise the file (summary, statistics); a SIGKILL leaves every complete chunk
+readable (``wt-drivetrain analyze`` / ``bags.read_messages`` recover them).
+
+    ros2 run wt_drivetrain recorder_node --ros-args --params-file config/paper.yaml -p output:=run.mcap
+"""
+from __future__ import annotations
+
+import re
+import sys
+import time
+
+from .. import schema
+from ._base import EXIT_OK, Stop, WtNode, main_for, message_class, qos_yaml_of, stamp_ns_of_cdr, step_qos
+
+#: topic keys published once per coupling step, by who publishes them
+DRIVETRAIN_KEYS = ("joint_states", "torsion", "loads")
+RESPONDER_KEYS = ("aero_wrench", "wind", "generator_wrench", "electrical")
+
+
+class RecorderNode(WtNode):
+    NAME = "recorder_node"
+
+    def __init__(self, argv=None) -> None:
+        super().__init__(argv)
+        from rosgraph_msgs.msg import Clock
+
+        from ..bags import BagWriter
+
+        out = str(self.param("output", ""))
+        if not out:
+            raise ValueError("output: missing parameter, the bag path (e.g. -p output:=run.mcap)")
+        patterns = self.param("topics", [""])
+        patterns = [p for p in (patterns if isinstance(patterns, (list, tuple)) else [patterns]) if p]
+        try:
+            self.patterns = [re.compile(p) for p in patterns]
+        except re.error as exc:
+            raise ValueError(f"topics = {patterns!r}: invalid regular expression ({exc})") from None
+        self.ack_every = int(self.param("ack_every", 20))
+        self.every = int(self.param("clock_every", 1))
+        compression = str(self.param("compression", "zstd"))
+        self.writer = BagWriter(out, compression=compression, metadata={
+            "source": "wt_drivetrain recorder_node", "mode": self.mode, "namespace": self.namespace,
+            "step_s": repr(self.dt), "steps": str(self.n_steps)})
+        self.path = out
+        self.qos = step_qos()
+        self.qos_text = qos_yaml_of(self.qos)
+        self.subscribed: set[str] = set()
+        self.last_k: dict[str, int] = {}
+        self.drops = 0
+        self.stats.update(messages=0, drops=0)
+        n = self.n_steps
+        self.final = {}
+        for key in schema.TOPIC_BY_KEY:
+            t = schema.TOPIC_BY_KEY[key]
+            name = self.topic(key)
+            if self.patterns and not any(p.search(name) for p in self.patterns):
+                continue
+            self._subscribe(name, t.msg_type)
+            if key in DRIVETRAIN_KEYS:
+                self.final[name] = n
+            elif key in RESPONDER_KEYS:
+                self.final[name] = n - 1
+            elif key == "clock":
+                self.final[name] = (n // self.every) * self.every
+        self.dt_topics = [self.topic(k) for k in DRIVETRAIN_KEYS if self.topic(k) in self.final]
+        self.rs_topics = [self.topic(k) for k in RESPONDER_KEYS if self.topic(k) in self.final]
+        self.clock_topic = "/clock" if "/clock" in self.final else None
+        self.ack_pub = self.node.create_publisher(Clock, self.topic("ack"), step_qos())
+        self.ack_msg = Clock()
+        self.acked = 0
+        self._scan_last = 0.0
+
+    def _subscribe(self, name: str, msg_type: str) -> None:
+        if name in self.subscribed:
+            return
+        self.subscribed.add(name)
+        w = self.writer
+        qos_text = self.qos_text
+        last_k = self.last_k
+        dt_ns = self.dt_ns
+        per_step = True
+
+        def on_msg(data, _name=name, _type=msg_type):
+            t_ns = stamp_ns_of_cdr(data)
+            if t_ns is None:
+                t_ns = self.sim_ns
+            w.write_raw(_name, _type, data, t_ns, t_ns, qos_text)
+            k = (t_ns + dt_ns // 2) // dt_ns
+            prev = last_k.get(_name, -1)
+            if k > prev:
+                last_k[_name] = k
+            if t_ns > self.sim_ns:
+                self.sim_ns = t_ns
+
+        self.loop.add(name, message_class(msg_type), on_msg, self.qos, raw=True)
+        del per_step
+
+    def _scan(self) -> None:
+        """Subscribe to foreign topics matching ``topics`` (once a second)."""
+        now = time.monotonic()
+        if not self.patterns or now - self._scan_last < 1.0:
+            return
+        self._scan_last = now
+        for name, types in self.node.get_topic_names_and_types():
+            if name not in self.subscribed and types and any(p.search(name) for p in self.patterns):
+                try:
+                    self._subscribe(name, types[0])
+                    self.log.info(f"recording {name} ({types[0]})")
+                except Exception as exc:  # noqa: BLE001 - unknown type: report, keep recording the rest
+                    self.log.warning(f"cannot record {name} ({types[0]}): {exc}")
+
+    def _ack_k(self) -> int:
+        lk = self.last_k
+        k = min((lk.get(t, -1) for t in self.dt_topics), default=self.n_steps)
+        k = min([k] + [lk.get(t, -1) + 1 for t in self.rs_topics])
+        if self.clock_topic is not None:
+            k = min(k, lk.get(self.clock_topic, -1) + self.every)
+        return k
+
+    def _done(self) -> bool:
+        lk = self.last_k
+        return all(lk.get(t, -1) >= f for t, f in self.final.items())
+
+    def run(self) -> int:
+        self.log.info(f"recording {len(self.subscribed)} topics to {self.path}")
+        last_progress = time.monotonic()
+        try:
+            while True:
+                self.check_signal()
+                got = self.loop.spin_once(0.05)
+                now = time.monotonic()
+                if got:
+                    last_progress = now
+                    self.stats["messages"] = sum(self.writer.counts.values())
+                if self.record and self.mode == "lockstep":
+                    k = self._ack_k()
+                    if k >= self.acked + self.ack_every or (k >= self.n_steps and k > self.acked):
+                        self.acked = k
+                        self.ack_msg.clock.sec, self.ack_msg.clock.nanosec = divmod(k * self.dt_ns, 1_000_000_000)
+                        self.ack_pub.publish(self.ack_msg)
+                if self.final and self._done():
+                    end = time.monotonic() + 0.3        # the nodes' last diagnostics
+                    while time.monotonic() < end:
+                        self.loop.spin_once(0.05)
+                    break
+                if self.mode == "lockstep" and self.last_k and now - last_progress > self.timeout + 5:
+                    missing = [f"{t} (last t={self.last_k.get(t, -1) * self.dt:.6f} s)" for t, f in self.final.items()
+                               if self.last_k.get(t, -1) < f]
+                    raise Stop(1, f"recording stalled {self.timeout + 5:g} s; incomplete: {', '.join(missing)}")
+                self._scan()
+                self.diagnostics(0 if not self.drops else 1, "recording")
+        finally:
+            self._finish()
+        return EXIT_OK
+
+    def _finish(self) -> None:
+        if getattr(self, "_finished", False):
+            return
+        self._finished = True
+        self.writer.close()
+        counts = " ".join(f"{t}={c}" for t, c in sorted(self.writer.counts.items()))
+        self.log.info(f"RECORDED {sum(self.writer.counts.values())} messages to {self.path}: {counts}")
+
+    def close(self) -> None:
+        try:
+            self._finish()
+        finally:
+            super().close()
+
+
+def main(argv=None) -> int:
+    return main_for(RecorderNode, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
