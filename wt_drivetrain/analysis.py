@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Mapping
+from typing import Any, Iterable, Mapping
 
 import numpy as np
 from scipy import signal
@@ -62,6 +62,41 @@ def _find_topic(topics: Iterable[str], suffix: str) -> str | None:
     return sorted(matches, key=len)[0] if matches else None
 
 
+def _example(msg_type: str, msg) -> dict:
+    """Dict of the same layout as a decoded message (for :class:`~wt_drivetrain.bags.CdrTemplate`)."""
+    if msg_type == schema.JOINT_STATE:
+        return schema.joint_state(0, list(msg.name), [0.0] * len(msg.position), [0.0] * len(msg.velocity),
+                                  [0.0] * len(msg.effort)) | {"header": {"stamp": {"sec": 0, "nanosec": 0},
+                                                                          "frame_id": msg.header.frame_id}}
+    if msg_type == schema.WRENCH_STAMPED:
+        return schema.wrench_stamped(0, 0.0, 0.0, msg.header.frame_id)
+    if msg_type == schema.VECTOR3_STAMPED:
+        return schema.vector3_stamped(0, 0.0, msg.header.frame_id)
+    raise AnalysisError(f"unexpected message type {msg_type}")
+
+
+def _get(obj, path):
+    for p in path:
+        obj = obj[p] if isinstance(p, int) else getattr(obj, p)
+    return obj
+
+
+def _table(msg_type: str, rows: list[bytes]) -> tuple[Any, dict, np.ndarray]:
+    """(first decoded message, {path: column}, table) of one topic; bulk-parsed when the layout is
+    fixed (always for our nodes' and solver's output), else decoded message by message."""
+    from mcap_ros2._dynamic import generate_dynamic
+
+    from .bags import CdrTemplate
+
+    dec = generate_dynamic(msg_type, schema.message_definition(msg_type))[msg_type]
+    first = dec(rows[0])
+    tpl = CdrTemplate(msg_type, _example(msg_type, first))
+    table = tpl.parse(rows)
+    if table is None:
+        table = np.array([[float(_get(m, p)) for p in tpl.paths] for m in map(dec, rows)])
+    return first, {p: j for j, p in enumerate(tpl.paths)}, table
+
+
 def load_run(path: str | Path) -> RunData:
     """Read an MCAP (complete or truncated) with our topics into a :class:`RunData`."""
     path = Path(path)
@@ -76,46 +111,53 @@ def load_run(path: str | Path) -> RunData:
               for key in ("joint_states", "torsion", "loads", "aero_wrench", "wind", "generator_wrench",
                           "electrical")}
     by_topic = {v: k for k, v in wanted.items() if v is not None}
-    series: dict[str, list] = {k: [] for k in wanted}
-    names: dict[str, tuple] = {}
+    raw: dict[str, list[bytes]] = {k: [] for k in by_topic.values()}
+    types: dict[str, str] = {}
     report = bags.ReadReport(path)
-    for topic, _type, _log, msg in bags.read_messages(path, by_topic, report):
-        key = by_topic[topic]
-        ts = schema.stamp_to_ns(msg.header.stamp) * 1e-9
-        if key in ("joint_states", "torsion", "loads", "electrical"):
-            names.setdefault(key, tuple(msg.name))
-            series[key].append((ts, list(msg.position), list(msg.velocity), list(msg.effort)))
-        elif key in ("aero_wrench", "generator_wrench"):
-            series[key].append((ts, msg.wrench.torque.x, msg.wrench.force.x))
-        elif key == "wind":
-            series[key].append((ts, msg.vector.x))
-    js = series["joint_states"]
-    if len(js) < 2:
-        raise AnalysisError(f"{path}: only {len(js)} joint-state message(s); nothing to analyse")
-    t = np.array([r[0] for r in js])
-    run = RunData(
-        t=t, dof=names["joint_states"],
-        angle=np.array([r[1] for r in js]), speed=np.array([r[2] for r in js]),
-        net_torque=np.array([r[3] for r in js]), report=report,
-    )
-    n = len(t)
+    for m in bags.iter_raw(path, by_topic, report):
+        key = by_topic[m.topic]
+        raw[key].append(m.data)
+        types[key] = m.msg_type
+    if len(raw["joint_states"]) < 2:
+        raise AnalysisError(f"{path}: only {len(raw['joint_states'])} joint-state message(s); nothing to analyse")
+    parsed = {k: _table(types[k], rows) for k, rows in raw.items() if rows}
 
-    def aligned(rows, col):
-        # Series of other topics share the step stamps; truncate to the common length.
-        return np.array([r[col] for r in rows[:n]]) if rows else None
+    def stamps(key):
+        _, col, tab = parsed[key]
+        return tab[:, col[("header", "stamp", "sec")]] + 1e-9 * tab[:, col[("header", "stamp", "nanosec")]]
 
-    if series["torsion"]:
-        run.torsion = np.array([r[1] for r in series["torsion"][:n]])
-    if series["loads"]:
-        run.load_names = names["loads"]
-        run.loads = np.array([r[3] for r in series["loads"][:n]])
-    run.aero_torque = aligned(series["aero_wrench"], 1)
-    run.thrust = aligned(series["aero_wrench"], 2)
-    run.generator_torque = aligned(series["generator_wrench"], 1)
-    run.wind = aligned(series["wind"], 1)
-    if series["electrical"]:
-        run.electrical_names = names["electrical"]
-        run.electrical = np.array([r[1] for r in series["electrical"][:n]])
+    def arrays(key, field):
+        first, col, tab = parsed[key]
+        return tab[:, [col[(field, i)] for i in range(len(getattr(first, field)))]]
+
+    t = stamps("joint_states")
+    first = parsed["joint_states"][0]
+    run = RunData(t=t, dof=tuple(first.name), angle=arrays("joint_states", "position"),
+                  speed=arrays("joint_states", "velocity"), net_torque=arrays("joint_states", "effort"),
+                  report=report)
+    n = len(t)  # other topics share the step stamps; a truncated bag may hold a few more or fewer
+    if "torsion" in parsed:
+        run.torsion = arrays("torsion", "position")[:n]
+    if "loads" in parsed:
+        run.load_names = tuple(parsed["loads"][0].name)
+        run.loads = arrays("loads", "effort")[:n]
+    for key, attr, p in (("aero_wrench", "aero_torque", ("wrench", "torque", "x")),
+                         ("aero_wrench", "thrust", ("wrench", "force", "x")),
+                         ("generator_wrench", "generator_torque", ("wrench", "torque", "x")),
+                         ("wind", "wind", ("vector", "x"))):
+        if key in parsed:
+            _, col, tab = parsed[key]
+            setattr(run, attr, tab[:n, col[p]])
+    if "electrical" in parsed:
+        run.electrical_names = tuple(parsed["electrical"][0].name)
+        run.electrical = arrays("electrical", "position")[:n]
+    m = min([n] + [len(getattr(run, a)) for a in ("torsion", "loads", "aero_torque", "thrust", "generator_torque",
+                                                    "wind", "electrical") if getattr(run, a) is not None])
+    if m < n:  # truncated bag: keep the steps every topic has
+        for a in ("t", "angle", "speed", "net_torque", "torsion", "loads", "aero_torque", "thrust",
+                  "generator_torque", "wind", "electrical"):
+            if getattr(run, a) is not None:
+                setattr(run, a, getattr(run, a)[:m])
     return run
 
 

@@ -16,6 +16,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO, Iterable, Iterator
 
+import numpy as np
+
 from . import schema
 
 #: rosbag2 metadata-version-9 QoS text (strings as ``rmw_qos_*_policy_to_str``), infinite durations
@@ -119,6 +121,105 @@ class BagWriter:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+class CdrTemplate:
+    """Fast CDR encoding of many messages of one fixed layout (same strings, same array lengths).
+
+    The library encoder (``mcap_ros2``) encodes one example whose numeric leaves are replaced by
+    unique sentinels; the byte offset of every leaf is then located in that encoding, and
+    :meth:`render` writes a whole table of values into copies of the example bytes with numpy.  The
+    layout (alignment, lengths, strings) therefore always comes from the library; only fixed-size
+    numbers are patched.  Raises ``ValueError`` if a sentinel is not found exactly once.
+    """
+
+    def __init__(self, msg_type: str, example: dict):
+        import struct
+
+        from mcap_ros2._dynamic import serialize_dynamic
+
+        enc = serialize_dynamic(msg_type, schema.message_definition(msg_type))[msg_type]
+        self.paths: list[tuple] = []
+        kinds: list[str] = []
+
+        def walk(node, path):
+            if isinstance(node, dict):
+                for k, v in node.items():
+                    yield from walk(v, path + (k,))
+            elif isinstance(node, list):
+                for i, v in enumerate(node):
+                    yield from walk(v, path + (i,))
+            elif isinstance(node, float):
+                yield path, "d"
+            elif isinstance(node, int) and not isinstance(node, bool):
+                yield path, "i"
+
+        for path, kind in walk(example, ()):
+            self.paths.append(path)
+            kinds.append(kind)
+        probe = _deep_copy(example)
+        patterns = []
+        for i, (path, kind) in enumerate(zip(self.paths, kinds)):
+            if kind == "d":
+                value = struct.unpack("<d", struct.pack("<Q", 0x7E5A_0000_0000_0000 + 0x1_0000 * (i + 1) + 0xA5))[0]
+                patterns.append(struct.pack("<d", value))
+            else:
+                value = 0x5A00_0000 + 0x101 * (i + 1)
+                patterns.append(struct.pack("<I", value))
+            _set(probe, path, value)
+        self.base = bytearray(enc(probe))
+        self.offsets, self.kinds = [], kinds
+        for pat in patterns:
+            at = self.base.find(pat)
+            if at < 0 or self.base.find(pat, at + 1) >= 0:
+                raise ValueError(f"{msg_type}: cannot locate a field in the CDR layout")
+            self.offsets.append(at)
+        self.base = bytes(enc(example))
+
+    def render(self, values: np.ndarray) -> list[bytes]:
+        """CDR bytes for each row of ``values`` (n, len(paths)), columns in :attr:`paths` order."""
+        values = np.asarray(values)
+        n = values.shape[0]
+        buf = np.tile(np.frombuffer(self.base, dtype=np.uint8), (n, 1))
+        for j, (off, kind) in enumerate(zip(self.offsets, self.kinds)):
+            if kind == "d":
+                buf[:, off:off + 8] = values[:, j].astype("<f8").view(np.uint8).reshape(n, 8)
+            else:
+                buf[:, off:off + 4] = values[:, j].astype("<u4").view(np.uint8).reshape(n, 4)
+        return [row.tobytes() for row in buf]
+
+    def parse(self, rows: list[bytes]) -> np.ndarray | None:
+        """Inverse of :meth:`render`: (n, len(paths)) float64 table, or ``None`` if any message's
+        layout differs from the template (length, or any byte outside the numeric fields)."""
+        L = len(self.base)
+        if not rows or any(len(r) != L for r in rows):
+            return None
+        buf = np.frombuffer(b"".join(rows), dtype=np.uint8).reshape(len(rows), L)
+        mask = np.ones(L, dtype=bool)
+        for off, kind in zip(self.offsets, self.kinds):
+            mask[off:off + (8 if kind == "d" else 4)] = False
+        base = np.frombuffer(self.base, dtype=np.uint8)
+        if not np.array_equal(buf[:, mask], np.broadcast_to(base[mask], (len(rows), int(mask.sum())))):
+            return None
+        out = np.empty((len(rows), len(self.offsets)))
+        for j, (off, kind) in enumerate(zip(self.offsets, self.kinds)):
+            chunk = np.ascontiguousarray(buf[:, off:off + (8 if kind == "d" else 4)])
+            out[:, j] = chunk.view("<f8" if kind == "d" else "<u4").reshape(-1)
+        return out
+
+
+def _deep_copy(node):
+    if isinstance(node, dict):
+        return {k: _deep_copy(v) for k, v in node.items()}
+    if isinstance(node, list):
+        return [_deep_copy(v) for v in node]
+    return node
+
+
+def _set(node, path, value):
+    for p in path[:-1]:
+        node = node[p]
+    node[path[-1]] = value
 
 
 # ------------------------------------------------------------------------------------------------

@@ -27,7 +27,13 @@ def config_from_args(args: argparse.Namespace) -> Config:
         if "=" not in item:
             raise UsageError(f"--set {item!r}: expected KEY=VALUE, e.g. simulation.step=0.0005")
         key, value = item.split("=", 1)
-        overrides[key.strip()] = yaml.safe_load(value)
+        parsed = yaml.safe_load(value)
+        if isinstance(parsed, str):  # YAML 1.1 reads '2.02e9' (no sign in the exponent) as a string
+            try:
+                parsed = float(parsed)
+            except ValueError:
+                pass
+        overrides[key.strip()] = parsed
     return load_config(args.config, overrides)
 
 

@@ -41,7 +41,7 @@ def run(args) -> int:
     out = ensure_outdir(args.out)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        sim = Simulation(config)
+        sim = Simulation(config, args.duration)
         result = sim.run(args.duration, progress=not args.no_progress and not args.json, method=args.method)
     mcap = result.write_mcap(out / "run.mcap", every=args.every)
     if args.csv:

@@ -112,31 +112,61 @@ class SimulationResult:
         return self.loads[:, self.load_names.index(name)]
 
     def write_mcap(self, path: str | Path, namespace: str | None = None, every: int = 1) -> Path:
-        """Write the run as MCAP with the ROS nodes' topics and types (one message per kept step)."""
+        """Write the run as MCAP with the ROS nodes' topics and types (one message per kept step).
+
+        Messages are encoded through :class:`~wt_drivetrain.bags.CdrTemplate` (layout from the
+        ``mcap_ros2`` encoder, numbers patched in bulk), written in time order across topics.
+        """
         from .. import schema
-        from ..bags import BagWriter
+        from ..bags import BagWriter, CdrTemplate
 
         ns = schema.DEFAULT_NAMESPACE if namespace is None else namespace
-        top = {k: schema.topic_name(k, ns) for k in schema.TOPIC_BY_KEY}
+        keep = np.arange(0, len(self.t), max(1, int(every)))
+        stamps = np.round(self.t[keep] * 1e9).astype(np.int64)
+        sec, nsec = np.divmod(stamps, 1_000_000_000)
         dof, loads, elec = list(self.dof), list(self.load_names), list(self.electrical_names)
-        stamps = np.round(self.t * 1e9).astype(np.int64)
+
+        def joint(names, position, velocity=None, effort=None):
+            cols = {("position", i): position[keep, i] for i in range(len(names))}
+            if velocity is not None:
+                cols.update({("velocity", i): velocity[keep, i] for i in range(len(names))})
+            if effort is not None:
+                cols.update({("effort", i): effort[keep, i] for i in range(len(names))})
+            z = np.zeros((1, len(names)))
+            example = schema.joint_state(0, names, z[0], () if velocity is None else z[0],
+                                         () if effort is None else z[0])
+            return schema.JOINT_STATE, example, cols
+
+        def wrench(torque, force=None):
+            cols = {("wrench", "torque", "x"): torque[keep]}
+            if force is not None:
+                cols[("wrench", "force", "x")] = force[keep]
+            return schema.WRENCH_STAMPED, schema.wrench_stamped(0, 0.0, 0.0), cols
+
+        topics = {
+            "clock": (schema.CLOCK, schema.clock(0), {("clock", "sec"): sec, ("clock", "nanosec"): nsec}),
+            "joint_states": joint(dof, self.angle, self.speed, self.net_torque),
+            "torsion": joint(dof, self.deviation),
+            "loads": joint(loads, self.deflections, None, self.loads),
+            "aero_wrench": wrench(self.aero_torque, self.thrust),
+            "wind": (schema.VECTOR3_STAMPED, schema.vector3_stamped(0, 0.0), {("vector", "x"): self.wind[keep]}),
+            "generator_wrench": wrench(self.generator_torque),
+            "electrical": joint(elec, self.electrical),
+        }
+        encoded = {}
+        for key, (msg_type, example, cols) in topics.items():
+            tpl = CdrTemplate(msg_type, example)
+            if key != "clock":
+                cols = {("header", "stamp", "sec"): sec, ("header", "stamp", "nanosec"): nsec, **cols}
+            table = np.column_stack([np.broadcast_to(np.asarray(cols[p], dtype=float) if p in cols
+                                                     else float(_leaf(example, p)), (len(keep),))
+                                     for p in tpl.paths])
+            encoded[key] = (schema.topic_name(key, ns), msg_type, tpl.render(table))
         with BagWriter(path, metadata={"source": "wt_drivetrain in-process solver",
                                        **{k: str(v) for k, v in self.metadata.items()}}) as w:
-            for k in range(0, len(self.t), max(1, int(every))):
-                ns_k = int(stamps[k])
-                w.write_raw(top["clock"], schema.CLOCK, _enc(w, schema.CLOCK, schema.clock(ns_k)), ns_k)
-                w.write(top["joint_states"], schema.JOINT_STATE,
-                        schema.joint_state(ns_k, dof, self.angle[k], self.speed[k], self.net_torque[k]), ns_k)
-                w.write(top["torsion"], schema.JOINT_STATE,
-                        schema.joint_state(ns_k, dof, self.deviation[k]), ns_k)
-                w.write(top["loads"], schema.JOINT_STATE,
-                        schema.joint_state(ns_k, loads, self.deflections[k], (), self.loads[k]), ns_k)
-                w.write(top["aero_wrench"], schema.WRENCH_STAMPED,
-                        schema.wrench_stamped(ns_k, self.aero_torque[k], self.thrust[k]), ns_k)
-                w.write(top["wind"], schema.VECTOR3_STAMPED, schema.vector3_stamped(ns_k, self.wind[k]), ns_k)
-                w.write(top["generator_wrench"], schema.WRENCH_STAMPED,
-                        schema.wrench_stamped(ns_k, self.generator_torque[k]), ns_k)
-                w.write(top["electrical"], schema.JOINT_STATE, schema.joint_state(ns_k, elec, self.electrical[k]), ns_k)
+            for j, t_ns in enumerate(stamps.tolist()):
+                for topic, msg_type, rows in encoded.values():
+                    w.write_raw(topic, msg_type, rows[j], t_ns)
         return Path(path)
 
     def write_csv(self, path: str | Path, every: int = 1) -> Path:
@@ -159,17 +189,10 @@ class SimulationResult:
         return Path(path)
 
 
-def _enc(writer, msg_type, msg):
-    """CDR bytes of a small message (uses the writer's cached encoder)."""
-    enc = writer._encoders.get(msg_type)
-    if enc is None:
-        from mcap_ros2._dynamic import serialize_dynamic
-
-        from .. import schema
-
-        enc = serialize_dynamic(msg_type, schema.message_definition(msg_type))[msg_type]
-        writer._encoders[msg_type] = enc
-    return enc(msg)
+def _leaf(node, path):
+    for p in path:
+        node = node[p]
+    return node
 
 
 def check_duration(duration: float, dt: float) -> int:
@@ -198,26 +221,33 @@ def port_frequency_bound(model, share: float = 1e-3) -> float:
     return float(max(seen)) if seen else 0.0
 
 
-def check_step(model, dt: float) -> float:
-    """Refuse a coupling step that cannot sample the port-visible modes (dt > 1/(2 f)), warn above
-    1/(10 f); returns the bound 1/(2 f) [s].  The mechanics itself is exact for any step."""
-    f = port_frequency_bound(model)
-    if f <= 0:
-        return math.inf
-    bound = 1.0 / (2.0 * f)
-    if dt > bound:
-        raise ConfigError(f"simulation.step = {dt!r} s: above the bound 1/(2 f) = {bound:.3g} s set by the "
-                          f"{f:.1f} Hz mode seen at the hub/generator; allowed <= {bound:.3g} s")
-    if dt > bound / 5:
-        warnings.warn(f"simulation.step = {dt:g} s resolves the {f:.1f} Hz port-visible mode with fewer than "
-                      f"10 steps per period (recommended <= {bound / 5:.3g} s)", StepSizeWarning, stacklevel=3)
-    return bound
+def check_step(model, dt: float) -> tuple[float, float]:
+    """Check the coupling step against the natural frequencies seen at the torque ports.
+
+    The mechanics is exact for any step (ZOH); what the step limits is the explicit torque exchange
+    (first-order in ``dt``, measured: halving 1 ms changes LSS peaks by ~0.01 %) and the sampling of
+    the output.  Refuse ``dt > 1/(10 f_c)`` where ``f_c`` is the highest mode with >= 1 % of its
+    kinetic energy at the hub or generator (the coupled mode the exchange feeds back on); warn when
+    ``dt > 1/(2 f_v)``, ``f_v`` the highest mode with >= 0.1 % there (it would alias in the output).
+    Returns the two bounds [s].
+    """
+    f_c, f_v = port_frequency_bound(model, 1e-2), port_frequency_bound(model, 1e-3)
+    refuse = 1.0 / (10.0 * f_c) if f_c > 0 else math.inf
+    alias = 1.0 / (2.0 * f_v) if f_v > 0 else math.inf
+    if dt > refuse:
+        raise ConfigError(f"simulation.step = {dt!r} s: above the bound 1/(10 f) = {refuse:.3g} s set by the "
+                          f"{f_c:.2f} Hz mode coupled at the hub/generator; allowed <= {refuse:.3g} s")
+    if dt > alias:
+        warnings.warn(f"simulation.step = {dt:g} s does not sample the {f_v:.1f} Hz mode seen at the "
+                      f"hub/generator (Nyquist bound {alias:.3g} s): it will alias in the output spectra",
+                      StepSizeWarning, stacklevel=3)
+    return refuse, alias
 
 
 class Simulation:
     """Coupled aero + drivetrain + generator; build from a :class:`~wt_drivetrain.params.Config`."""
 
-    def __init__(self, config: Config):
+    def __init__(self, config: Config, duration: float | None = None):
         from ..aero.component import AeroComponent
         from ..drivetrain import DrivetrainComponent
         from ..generator.component import GeneratorComponent
@@ -228,7 +258,8 @@ class Simulation:
         model = self.drivetrain.model
         self.model = model
         self.step_bound = check_step(model, self.dt)
-        self.aero = AeroComponent(config)
+        self.duration = config.simulation.duration if duration is None else duration
+        self.aero = AeroComponent(config, self.duration)
         self.pitch = float(config.operating.pitch)
         self.ratios = np.asarray(self._speed_ratios(config), float)
         ratio = float(self.ratios[-1])
@@ -306,8 +337,11 @@ class Simulation:
         from ..drivetrain.component import drivetrain_step_kernel
         from ..generator.models import generator_step_kernel
 
-        duration = self.config.simulation.duration if duration is None else duration
+        duration = self.duration if duration is None else duration
         n = check_duration(duration, self.dt)
+        if duration > self.duration:
+            raise ValueError(f"run({duration!r} s) is longer than the {self.duration!r} s this Simulation "
+                             "was built for (its wind series); pass duration to Simulation()")
         dt = self.dt
         x = self.drivetrain.state
         gen_state = self.generator.state
@@ -421,4 +455,4 @@ def _chunks(n: int, progress: bool):
 
 def simulate(config: Config, duration: float | None = None, **kw) -> SimulationResult:
     """Convenience: ``Simulation(config).run(duration)``."""
-    return Simulation(config).run(duration, **kw)
+    return Simulation(config, duration).run(duration, **kw)
