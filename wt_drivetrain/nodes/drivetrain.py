@@ -35,8 +35,8 @@ def _jointstate(names):
 
 def _buf(msg, field: str, n: int) -> np.ndarray:
     """Preallocate ``msg.<field>`` as array('d', n zeros) and return a numpy view writing into it."""
-    a = array.array("d", bytes(8 * n))
-    setattr(msg, field, a)
+    setattr(msg, field, array.array("d", bytes(8 * n)))
+    a = getattr(msg, field)          # the setter may copy: view the array the message holds
     return np.frombuffer(a, dtype=np.float64)
 
 

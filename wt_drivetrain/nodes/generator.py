@@ -31,8 +31,8 @@ class GeneratorNode(ResponderNode):
         self.m_wrench = WrenchStamped()
         self.m_elec = JointState()
         self.m_elec.name = list(schema.ELECTRICAL_NAMES)
-        self.elec = array.array("d", bytes(8 * len(schema.ELECTRICAL_NAMES)))
-        self.m_elec.position = self.elec
+        self.m_elec.position = array.array("d", bytes(8 * len(schema.ELECTRICAL_NAMES)))
+        self.elec = self.m_elec.position      # the setter may copy: write into the held array
 
     def answer(self, k, t_ns, velocity, position) -> None:
         out = self.component.step(self.t_of(k), self.dt, GeneratorInput(speed=velocity[1]))
