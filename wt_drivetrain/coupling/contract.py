@@ -78,3 +78,24 @@ class Component(Protocol[In, Out]):
     def step(self, t: float, dt: float, inputs: In) -> Out:
         """Outputs to hold over ``[t, t+dt]`` given ``inputs`` at ``t``; advances the state to ``t+dt``."""
         ...
+
+
+@dataclass(frozen=True, slots=True)
+class ControllerInput:
+    """Measurements a turbine controller receives (every control period)."""
+
+    time: float              # [s]
+    generator_speed: float   # [rad/s] phi_8 dot
+    rotor_speed: float       # [rad/s] phi_1 dot
+    pitch: float             # [deg] measured collective pitch (actuator output)
+    electrical_power: float  # [W] delivered to the grid
+    generator_torque: float  # [N*m] measured electromagnetic torque, braking positive (= -contract torque)
+    wind_speed: float = float("nan")  # [m/s] hub-height wind, if available (NaN otherwise)
+
+
+@dataclass(frozen=True, slots=True)
+class ControllerOutput:
+    """Commands a controller returns; NaN leaves that actuator at its last command."""
+
+    pitch_command: float = float("nan")            # [deg] collective pitch demand
+    generator_torque_command: float = float("nan")  # [N*m] braking torque demand (>= 0 when generating)
