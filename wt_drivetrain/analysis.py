@@ -14,7 +14,6 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 import numpy as np
-from scipy import signal
 
 from . import bags, schema
 
@@ -175,7 +174,12 @@ def amplitude_spectrum(x: np.ndarray, fs: float, window: str = "hann") -> tuple[
         raise AnalysisError(f"spectrum needs a 1-D series of >= 4 samples, got shape {x.shape}")
     if not fs > 0:
         raise AnalysisError(f"sampling rate fs = {fs!r} Hz: must be > 0")
-    w = signal.get_window(window, len(x), fftbins=True)
+    if window == "hann":  # periodic Hann (DFT-even), as scipy.signal.get_window('hann', n)
+        w = 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(len(x)) / len(x))
+    elif window in ("boxcar", "rect", "none"):
+        w = np.ones(len(x))
+    else:
+        raise AnalysisError(f"window = {window!r}: allowed 'hann', 'boxcar'")
     spec = np.fft.rfft((x - x.mean()) * w)
     amp = np.abs(spec) / w.sum()
     amp[1:] *= 2.0
@@ -199,7 +203,9 @@ def spectral_peaks(f: np.ndarray, amp: np.ndarray, n: int = 6, fmin: float = 0.0
     if len(idx) < 3:
         return []
     a = amp[idx]
-    found, _ = signal.find_peaks(a, height=rel_height * a.max() if a.max() > 0 else None)
+    # strict local maxima (plateaus are not peaks) above the height threshold
+    inner = (a[1:-1] > a[:-2]) & (a[1:-1] > a[2:]) & (a[1:-1] >= rel_height * a.max())
+    found = np.flatnonzero(inner) + 1
     order = found[np.argsort(a[found])[::-1]][:n]
     return [Peak(float(f[idx[i]]), float(a[i])) for i in order]
 

@@ -110,6 +110,11 @@ def build_surface(config: Config, tsr=None, pitch_deg=None, **option_overrides) 
     key = (config.rotor, opts, tsr.tobytes(), pitch_deg.tobytes(), id(polar))
     if key in _CACHE:
         return _CACHE[key]
+    disk = _disk_cache_path(config, opts, tsr, pitch_deg, polar)
+    surf = _load_cached(disk, tsr, pitch_deg)
+    if surf is not None:
+        _CACHE[key] = surf
+        return surf
     blade = blade_from_rotor(config.rotor, opts.n_elements)
     U = 10.0  # [m/s] any: the coefficients are dimensionless (Reynolds-independent polar)
     cp, cq, ct, nf = coefficient_grid(tsr, pitch_deg, U, config.rotor.air_density, blade.r, blade.dr, blade.chord,
@@ -117,4 +122,66 @@ def build_surface(config: Config, tsr=None, pitch_deg=None, **option_overrides) 
                                       *opts.kernel_args(), *polar.kernel_args())
     surf = CoefficientSurface(tsr, pitch_deg, cp, cq, ct, nf, blade.radius)
     _CACHE[key] = surf
+    _store_cached(disk, surf)
     return surf
+
+
+def cache_dir() -> Path | None:
+    """Disk cache of solved surfaces: ``$WT_DRIVETRAIN_CACHE``, else ``$XDG_CACHE_HOME/wt_drivetrain``
+    (``~/.cache/wt_drivetrain``); ``WT_DRIVETRAIN_CACHE=off`` disables it."""
+    import os
+
+    env = os.environ.get("WT_DRIVETRAIN_CACHE")
+    if env is not None:
+        return None if env.lower() in ("", "0", "off", "no") else Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "wt_drivetrain"
+
+
+def _disk_cache_path(config: Config, opts, tsr, pitch_deg, polar) -> Path | None:
+    """Cache file named by a hash of everything the surface depends on, including this solver's
+    source code, so any change to geometry, options, polar or BEM code gives a new file."""
+    import hashlib
+
+    d = cache_dir()
+    if d is None:
+        return None
+    h = hashlib.sha256()
+    h.update(repr((config.rotor, opts)).encode())
+    h.update(tsr.tobytes())
+    h.update(pitch_deg.tobytes())
+    for a in polar.kernel_args():
+        h.update(np.asarray(a).tobytes())
+    here = Path(__file__).resolve().parent
+    for src in ("bem.py", "surface.py", "polar.py"):
+        h.update((here / src).read_bytes())
+    return d / f"surface-{h.hexdigest()[:24]}.npz"
+
+
+def _load_cached(path: Path | None, tsr, pitch_deg) -> "CoefficientSurface | None":
+    if path is None or not path.is_file():
+        return None
+    try:
+        with np.load(path) as z:
+            if not (np.array_equal(z["tsr"], tsr) and np.array_equal(z["pitch_deg"], pitch_deg)):
+                return None
+            return CoefficientSurface(tsr, pitch_deg, z["cp"], z["cq"], z["ct"], z["n_failed"], float(z["radius"]))
+    except (OSError, KeyError, ValueError):
+        return None  # unreadable/corrupt cache entry: recompute
+
+
+def _store_cached(path: Path | None, surf: "CoefficientSurface") -> None:
+    import os
+    import tempfile
+
+    if path is None:
+        return
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+        with os.fdopen(fd, "wb") as f:
+            np.savez(f, tsr=surf.tsr, pitch_deg=surf.pitch_deg, cp=surf.cp, cq=surf.cq, ct=surf.ct,
+                     n_failed=surf.n_failed, radius=surf.radius)
+        os.replace(tmp, path)  # atomic: concurrent processes never read a partial file
+    except OSError:
+        pass  # read-only home etc.: the cache is an optimisation only
