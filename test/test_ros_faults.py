@@ -1,0 +1,121 @@
+"""Fault handling of the ROS system: a node killed mid-run, NaN inputs, bad launch input."""
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from test.conftest import PAPER_YAML, next_domain_id
+
+pytest.importorskip("rclpy")
+
+from wt_drivetrain import schema  # noqa: E402
+from wt_drivetrain.launcher import Launcher, ros_environment  # noqa: E402
+
+
+def _env():
+    env = ros_environment()
+    env["ROS_DOMAIN_ID"] = str(next_domain_id())
+    return env
+
+
+def _wait_for_line(launcher, node, text, timeout):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        n = next(n for n in launcher.nodes if n.name == node)
+        if any(text in l for l in n.lines):
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def test_killed_aero_node_ends_run_naming_it():
+    launcher = Launcher([PAPER_YAML], duration=60.0, env=_env(), quiet=True, timeout=5.0)
+    box = {}
+    th = threading.Thread(target=lambda: box.setdefault("res", launcher.run()))
+    th.start()
+    try:
+        assert _wait_for_line(launcher, "drivetrain_node", "inputs:", 120), "run did not start"
+        time.sleep(1.0)
+        aero = next(n for n in launcher.nodes if n.name == "aero_node")
+        t_kill = time.monotonic()
+        aero.proc.kill()
+        th.join(timeout=60)
+        assert not th.is_alive(), "launcher did not end after a node died"
+        elapsed = time.monotonic() - t_kill
+    finally:
+        if th.is_alive():
+            launcher._stop_signal = "SIGTERM"
+            th.join(30)
+    res = box["res"]
+    assert not res.ok
+    assert "aero_node" in res.message and "-9" in res.message and "SIGKILL" in res.message, res.message
+    assert elapsed < 30
+    assert all(c is not None for c in res.codes.values()), res.codes   # every node ended
+
+
+ROGUE = r"""
+import math, sys, rclpy
+from rclpy.node import Node
+from geometry_msgs.msg import WrenchStamped
+from sensor_msgs.msg import JointState
+from wt_drivetrain.nodes._base import step_qos
+rclpy.init()
+node = Node("rogue")
+pub = node.create_publisher(WrenchStamped, "/wt/aero/wrench", step_qos())
+out = WrenchStamped(); out.wrench.torque.x = math.nan
+def on_state(m):
+    out.header.stamp = m.header.stamp
+    pub.publish(out)
+node.create_subscription(JointState, "/wt/drivetrain/speeds", on_state, step_qos())
+print("ready", flush=True)
+try:
+    rclpy.spin(node)
+except BaseException:
+    pass
+"""
+
+
+def test_nan_torque_rejected_with_diagnostic(tmp_path):
+    env = _env()
+    rogue = subprocess.Popen([sys.executable, "-c", ROGUE], env=env, stdout=subprocess.PIPE, text=True)
+    try:
+        assert rogue.stdout.readline().strip() == "ready"
+        bag = tmp_path / "nan.mcap"
+        res = Launcher([PAPER_YAML], duration=1.0, record=bag, env=env, quiet=True, timeout=20).run()
+    finally:
+        rogue.kill()
+        rogue.wait()
+    assert res.ok, res.message
+    log = "\n".join(res.logs["drivetrain_node"])
+    assert "rejected aero torque" in log and "not finite" in log
+    from wt_drivetrain import bags
+
+    rejected = []
+    for topic, _typ, _t, m in bags.read_messages(bag):
+        if topic == "/diagnostics":
+            for st in m.status:
+                if st.name == "wt_drivetrain/drivetrain_node" and "rejected" in st.message:
+                    rejected.append(st)
+        elif hasattr(m, "position"):
+            assert all(math.isfinite(v) for v in list(m.position) + list(m.velocity) + list(m.effort)), topic
+        elif hasattr(m, "wrench") and topic != schema.topic_name("aero_wrench"):
+            assert math.isfinite(m.wrench.torque.x)
+    assert rejected and rejected[0].level in (1, b"\x01")
+    # the nodes' own aero torques are all finite and the run completed every step
+    assert res.steps == 1000
+
+
+def test_launch_bad_config_exit_2(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(PAPER_YAML.read_text().replace("step: 0.001", "step: -0.001"))
+    out = subprocess.run([str(Path(sys.prefix) / "bin" / "wt-drivetrain"), "launch", str(bad), "--duration", "1"],
+                         capture_output=True, text=True, timeout=120, env=_env())
+    assert out.returncode == 2
+    assert "simulation.step" in out.stderr
