@@ -80,3 +80,4 @@
     simulation:
       step: 0.001                       # [s]      coupling step
       duration: 30.0                    # [s]
+      generator_start: steady           # steady | zero_flux (direct-on-line connection at t = 0)

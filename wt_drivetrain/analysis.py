@@ -196,15 +196,16 @@ class Peak:
 
 
 def spectral_peaks(f: np.ndarray, amp: np.ndarray, n: int = 6, fmin: float = 0.0,
-                   fmax: float | None = None, rel_height: float = 1e-3) -> list[Peak]:
-    """The ``n`` largest local maxima in ``[fmin, fmax]`` above ``rel_height``·max, by amplitude."""
+                   fmax: float | None = None, rel_height: float = 1e-3, floor: float = 1e-12) -> list[Peak]:
+    """The ``n`` largest local maxima in ``[fmin, fmax]`` above ``rel_height``·max and above the
+    absolute ``floor`` (round-off level of a body that does not move), by amplitude."""
     sel = (f >= fmin) & (f <= (fmax if fmax is not None else f[-1]))
     idx = np.flatnonzero(sel)
     if len(idx) < 3:
         return []
     a = amp[idx]
     # strict local maxima (plateaus are not peaks) above the height threshold
-    inner = (a[1:-1] > a[:-2]) & (a[1:-1] > a[2:]) & (a[1:-1] >= rel_height * a.max())
+    inner = (a[1:-1] > a[:-2]) & (a[1:-1] > a[2:]) & (a[1:-1] >= max(rel_height * a.max(), floor))
     found = np.flatnonzero(inner) + 1
     order = found[np.argsort(a[found])[::-1]][:n]
     return [Peak(float(f[idx[i]]), float(a[i])) for i in order]
@@ -277,17 +278,25 @@ def run_from_result(result) -> RunData:
                    electrical=result.electrical, metadata=dict(result.metadata))
 
 
-def dof_spectra(run: RunData, skip_s: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """(f [Hz], A (n_f, 8) [rad]) amplitude spectra of the torsional deviation of each DOF (Fig. 7).
+def oscillation(run: RunData, skip_s: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """(t, x (n, 8) [rad]): each DOF's absolute angle minus its best-fit uniform rotation.
 
-    The deviation from the rigid-body rotation is used because the absolute angle of a spinning
-    train grows without bound; for the paper variant (angles about the nominal rotation) it is the
-    angle itself minus the hub-referred rigid motion.  ``skip_s`` drops an initial transient.
+    This is the rotational oscillation about the mean rotation, the quantity of the paper's Figs. 6-7
+    (absolute angles of a spinning train grow without bound); every body, the hub included, has an
+    entry.  ``skip_s`` drops an initial transient before the fit.
     """
-    x = run.torsion if run.torsion is not None else run.angle - np.outer(run.t - run.t[0], run.speed.mean(0))
     keep = run.t >= run.t[0] + skip_s
+    t, a = run.t[keep], run.angle[keep]
+    tt = t - t.mean()
+    slope = (tt @ (a - a.mean(0))) / (tt @ tt)
+    return t, a - a.mean(0) - np.outer(tt, slope)
+
+
+def dof_spectra(run: RunData, skip_s: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """(f [Hz], A (n_f, 8) [rad]) amplitude spectra of :func:`oscillation` of each DOF (Fig. 7)."""
+    _, x = oscillation(run, skip_s)
     fs = 1.0 / run.dt
-    cols = [amplitude_spectrum(x[keep, i], fs) for i in range(x.shape[1])]
+    cols = [amplitude_spectrum(x[:, i], fs) for i in range(x.shape[1])]
     return cols[0][0], np.column_stack([c[1] for c in cols])
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .analysis import RunData, dof_spectra
+from .analysis import RunData, dof_spectra, oscillation
 
 PAPER_FREQUENCIES_HZ = (0.27, 2.51, 66.52, 187.46, 249.40, 290.74, 435.30, 716.19)
 PAPER_GENERATOR_HARMONICS_HZ = (16.8, 41.6, 58.4)
@@ -24,17 +24,19 @@ def _plt():
 
 
 def plot_time_series(run: RunData, path: str | Path, title: str = "") -> Path:
-    """Fig. 6 style: 8 stacked panels (hub ... generator) of the torsional deviation [mrad]."""
+    """Fig. 6 style: 8 stacked panels (hub ... generator) of the rotational oscillation [mrad]
+    (absolute angle minus the best-fit uniform rotation)."""
     plt = _plt()
-    x = run.torsion if run.torsion is not None else run.angle
+    t, x = oscillation(run)
     fig, axes = plt.subplots(len(run.dof), 1, figsize=(9, 12), sharex=True)
     for i, (ax, name) in enumerate(zip(axes, run.dof)):
-        ax.plot(run.t, 1e3 * x[:, i], lw=0.7)
+        ax.plot(t, 1e3 * x[:, i], lw=0.7)
         ax.set_ylabel(f"{name}\n[mrad]", fontsize=8)
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("time [s]")
-    fig.suptitle(title or "Torsional deviation from the rigid-body rotation (hub-referred)", fontsize=10)
+    fig.suptitle(title or "Rotational angles about the mean rotation (Fig. 6 style). From top: hub ... generator",
+                 fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -57,7 +59,8 @@ def plot_spectra(run: RunData, path: str | Path, fmax: float = 100.0, skip_s: fl
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3, which="both")
     axes[-1].set_xlabel("frequency [Hz]")
-    fig.suptitle("Amplitude-frequency characteristics (torsional deviation); red: natural frequencies", fontsize=10)
+    fig.suptitle("Amplitude-frequency characteristics of the rotational angles (Fig. 7 style); red: natural "
+                 "frequencies", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -286,6 +286,9 @@ class Simulation:
             self.generator = GeneratorComponent(config, initial_speed=omega0 * ratio)
             self.initial_note = ("paper variant: angles about the nominal rotation at "
                                  f"{config.operating.rotor_speed:g} rpm, torques applied at t = 0")
+        if config.simulation.generator_start == "zero_flux":
+            self.generator.reset_flux()
+            self.initial_note += "; generator connected at t = 0 with zero flux (direct-on-line)"
 
     @staticmethod
     def _speed_ratios(config: Config) -> np.ndarray:

@@ -21,3 +21,7 @@ class SimulationParams:
 
     step: float = param("s", gt=0, le=0.1, default=0.001, doc="coupling step")
     duration: float = param("s", gt=0, default=30.0, doc="simulated time")
+    generator_start: str = param(choices=("steady", "zero_flux"), default="steady",
+                                 doc="generator fluxes at t = 0: steady state at the start speed, or zero "
+                                     "(a direct-on-line connection, whose electrical transient excites "
+                                     "the supply and slip frequencies)")
