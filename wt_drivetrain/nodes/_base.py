@@ -24,7 +24,7 @@ import os
 import signal
 import sys
 import time
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 from ..params import Config, ConfigError, config_from_ros_parameters
 from .. import schema
@@ -373,3 +373,78 @@ def main_for(cls: type[WtNode], argv: list[str] | None = None) -> int:
 def env_summary() -> str:
     return (f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '')} "
             f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '')}")
+
+
+class CdrTemplate:
+    """A message pre-serialised once; per step only its numbers are patched in place.
+
+    ``paths`` name float fields (``'wrench.torque.x'``) or float arrays (``'position'``, whose length
+    is fixed by the message given); :attr:`views` maps each to a numpy float64 view into the CDR
+    buffer.  The header stamp (every message of ours starts with one) is at bytes 4..12.
+    Publishing ``bytes(self.buf)`` is a raw publish: no Python-to-C message conversion per step.
+    """
+
+    def __init__(self, msg, paths: Sequence[str]):
+        import struct
+
+        import numpy as np
+        from rclpy.serialization import serialize_message
+
+        sizes = {}
+        for i, path in enumerate(paths):
+            obj, attr = _resolve(msg, path)
+            cur = getattr(obj, attr)
+            n = len(cur) if not isinstance(cur, float) else 0
+            sizes[path] = n
+            base = float.fromhex("0x1.3579bdf02468ap-900") * (1 + 0.0625 * i)
+            if n:
+                setattr(obj, attr, [base * (1 + 1e-6 * j) for j in range(n)])
+            else:
+                setattr(obj, attr, base)
+        self.buf = bytearray(serialize_message(msg))
+        if self.buf[1] != 1:
+            raise RuntimeError("CdrTemplate: expected little-endian CDR (XCDR1) encapsulation")
+        self.views = {}
+        for i, path in enumerate(paths):
+            base = float.fromhex("0x1.3579bdf02468ap-900") * (1 + 0.0625 * i)
+            off = bytes(self.buf).find(struct.pack("<d", base))
+            if off < 0 or off % 8 != 4:
+                raise RuntimeError(f"CdrTemplate: cannot locate {path}")
+            n = sizes[path]
+            v = np.frombuffer(self.buf, dtype="<f8", count=max(1, n), offset=off)
+            v[:] = 0.0
+            self.views[path] = v
+        self._sec = np.frombuffer(self.buf, dtype="<i4", count=1, offset=4)
+        self._nsec = np.frombuffer(self.buf, dtype="<u4", count=1, offset=8)
+
+    def stamp(self, t_ns: int) -> None:
+        s, ns = divmod(t_ns, 1_000_000_000)
+        self._sec[0] = s
+        self._nsec[0] = ns
+
+    def data(self) -> bytes:
+        return bytes(self.buf)
+
+
+def _resolve(msg, path: str):
+    *parents, attr = path.split(".")
+    obj = msg
+    for p in parents:
+        obj = getattr(obj, p)
+    return obj, attr
+
+
+def parse_wrench_torque_x(data: bytes) -> tuple[int, float] | None:
+    """(stamp ns, torque.x) of a raw geometry_msgs/WrenchStamped (XCDR1 little endian), else None."""
+    import struct
+
+    if len(data) < 16 or data[1] != 1:
+        return None
+    sec, nsec, slen = struct.unpack_from("<iII", data, 4)
+    off = 12 + slen                         # body offset after frame_id (incl. NUL)
+    off = (off + 7) & ~7                    # doubles align to 8 within the body
+    end = 4 + off + 48
+    if end > len(data):
+        return None
+    (tx,) = struct.unpack_from("<d", data, 4 + off + 24)
+    return sec * 1_000_000_000 + nsec, tx

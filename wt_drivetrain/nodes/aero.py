@@ -14,7 +14,7 @@ import sys
 
 from .. import schema
 from ..coupling.contract import AeroInput
-from ._base import Stop, main_for
+from ._base import CdrTemplate, Stop, main_for
 from ._responder import ResponderNode
 
 
@@ -27,8 +27,11 @@ class AeroNode(ResponderNode):
 
         self.component = self.sim.aero
         self.pitch = self.sim.pitch
-        self.m_wrench = WrenchStamped()
-        self.m_wind = Vector3Stamped()
+        # pre-serialised messages patched in place (raw publish)
+        self.c_wrench = CdrTemplate(WrenchStamped(), ("wrench.torque.x", "wrench.force.x"))
+        self.v_torque, self.v_thrust = self.c_wrench.views["wrench.torque.x"], self.c_wrench.views["wrench.force.x"]
+        self.c_wind = CdrTemplate(Vector3Stamped(), ("vector.x",))
+        self.v_wind = self.c_wind.views["vector.x"]
 
     def answer(self, k, t_ns, velocity, position) -> None:
         out = self.component.step(self.t_of(k), self.dt, AeroInput(rotor_speed=velocity[0],
@@ -36,15 +39,13 @@ class AeroNode(ResponderNode):
         if not (math.isfinite(out.torque) and math.isfinite(out.thrust) and math.isfinite(out.wind_speed)):
             raise Stop(1, f"aero component returned a non-finite output at t={t_ns / 1e9:.6f} s "
                           f"(torque {out.torque!r}, thrust {out.thrust!r}); refusing to publish it")
-        w = self.m_wrench
-        self.set_stamp(w.header, t_ns)
-        w.wrench.torque.x = out.torque
-        w.wrench.force.x = out.thrust
-        self.pubs["aero_wrench"].publish(w)
-        v = self.m_wind
-        self.set_stamp(v.header, t_ns)
-        v.vector.x = out.wind_speed
-        self.pubs["wind"].publish(v)
+        self.v_torque[0] = out.torque
+        self.v_thrust[0] = out.thrust
+        self.c_wrench.stamp(t_ns)
+        self.pubs["aero_wrench"].publish(self.c_wrench.data())
+        self.v_wind[0] = out.wind_speed
+        self.c_wind.stamp(t_ns)
+        self.pubs["wind"].publish(self.c_wind.data())
 
 
 def main(argv=None) -> int:

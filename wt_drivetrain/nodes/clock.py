@@ -65,6 +65,7 @@ class ClockNode(WtNode):
                 self.check_signal()
                 if self.loop.spin_once(0.05):
                     last = time.monotonic()
+                    time.sleep(0.002)           # off the critical path: batch the states
                 elif self.last_k >= 0 and time.monotonic() - last > self.timeout:
                     raise Stop(1, f"no drivetrain state after t={self.last_k * self.dt:.6f} s within "
                                   f"{self.timeout:g} s (drivetrain_node stalled or died)")

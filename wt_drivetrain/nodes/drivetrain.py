@@ -13,7 +13,6 @@ torques, counting overruns and stale inputs.
 """
 from __future__ import annotations
 
-import array
 import math
 import sys
 import time
@@ -22,22 +21,17 @@ import numpy as np
 
 from .. import schema
 from ..coupling.contract import DrivetrainInput
-from ._base import EXIT_OK, Stop, WtNode, latest_qos, main_for, step_qos
+from ._base import EXIT_OK, CdrTemplate, Stop, WtNode, latest_qos, main_for, parse_wrench_torque_x, step_qos
 
 
-def _jointstate(names):
+def _jointstate(names, n: int, fields):
     from sensor_msgs.msg import JointState
 
     m = JointState()
     m.name = list(names)
+    for f in fields:
+        setattr(m, f, [0.0] * n)
     return m
-
-
-def _buf(msg, field: str, n: int) -> np.ndarray:
-    """Preallocate ``msg.<field>`` as array('d', n zeros) and return a numpy view writing into it."""
-    setattr(msg, field, array.array("d", bytes(8 * n)))
-    a = getattr(msg, field)          # the setter may copy: view the array the message holds
-    return np.frombuffer(a, dtype=np.float64)
 
 
 class DrivetrainNode(WtNode):
@@ -73,23 +67,27 @@ class DrivetrainNode(WtNode):
         el_names = tuple(e.name for e in model.elements)
         qos = step_qos() if self.mode == "lockstep" else latest_qos()
         self.qos = qos
-        # preallocated messages; numpy views write straight into their arrays
-        self.m_speeds = _jointstate(("hub", "generator"))
-        self.v_sp_pos, self.v_sp_vel = _buf(self.m_speeds, "position", 2), _buf(self.m_speeds, "velocity", 2)
-        self.m_js = _jointstate(names)
-        self.v_js_pos, self.v_js_vel, self.v_js_eff = (_buf(self.m_js, f, 8) for f in ("position", "velocity", "effort"))
-        self.m_tor = _jointstate(names)
-        self.v_tor = _buf(self.m_tor, "position", 8)
-        self.m_loads = _jointstate(el_names)
-        self.v_ld_pos, self.v_ld_eff = _buf(self.m_loads, "position", len(el_names)), _buf(self.m_loads, "effort", len(el_names))
+        # pre-serialised messages; numpy views write straight into their CDR buffers (raw publish)
+        self.c_speeds = CdrTemplate(_jointstate(("hub", "generator"), 2, ("position", "velocity")),
+                                    ("position", "velocity"))
+        self.v_sp_pos, self.v_sp_vel = self.c_speeds.views["position"], self.c_speeds.views["velocity"]
+        self.c_js = CdrTemplate(_jointstate(names, 8, ("position", "velocity", "effort")),
+                                ("position", "velocity", "effort"))
+        self.v_js_pos, self.v_js_vel, self.v_js_eff = (self.c_js.views[f] for f in ("position", "velocity", "effort"))
+        self.c_tor = CdrTemplate(_jointstate(names, 8, ("position",)), ("position",))
+        self.v_tor = self.c_tor.views["position"]
+        ne = len(el_names)
+        self.c_loads = CdrTemplate(_jointstate(el_names, ne, ("position", "effort")), ("position", "effort"))
+        self.v_ld_pos, self.v_ld_eff = self.c_loads.views["position"], self.c_loads.views["effort"]
         self.p_speeds = self.node.create_publisher(JointState, self.topic("speeds"), qos)
         self.p_js = self.node.create_publisher(JointState, self.topic("joint_states"), qos)
         self.p_tor = self.node.create_publisher(JointState, self.topic("torsion"), qos)
         self.p_loads = self.node.create_publisher(JointState, self.topic("loads"), qos)
         self.torques: dict[str, dict[int, float]] = {"aero": {}, "generator": {}}
         self.latest = {"aero": (-1, math.nan), "generator": (-1, math.nan)}
-        self.loop.add(self.topic("aero_wrench"), WrenchStamped, lambda m: self._on_torque("aero", m), qos)
-        self.loop.add(self.topic("generator_wrench"), WrenchStamped, lambda m: self._on_torque("generator", m), qos)
+        self.loop.add(self.topic("aero_wrench"), WrenchStamped, lambda m: self._on_torque("aero", m), qos, raw=True)
+        self.loop.add(self.topic("generator_wrench"), WrenchStamped, lambda m: self._on_torque("generator", m), qos,
+                      raw=True)
         self.ack_k = 0
         if self.record and self.mode == "lockstep":
             self.loop.add(self.topic("ack"), Clock, self._on_ack, step_qos())
@@ -99,10 +97,16 @@ class DrivetrainNode(WtNode):
         self.stats.update(steps=0, rejected=0, overruns=0, stale_inputs=0, window_waits=0)
 
     # inputs -------------------------------------------------------------------------------------
-    def _on_torque(self, which: str, msg) -> None:
-        t_ns = schema.stamp_to_ns(msg.header.stamp)
+    def _on_torque(self, which: str, data: bytes) -> None:
+        parsed = parse_wrench_torque_x(data)
+        if parsed is None:              # not XCDR1 little endian: the generic way
+            from geometry_msgs.msg import WrenchStamped
+            from rclpy.serialization import deserialize_message
+
+            msg = deserialize_message(data, WrenchStamped)
+            parsed = (schema.stamp_to_ns(msg.header.stamp), msg.wrench.torque.x)
+        t_ns, tq = parsed
         k = self.k_of(t_ns)
-        tq = msg.wrench.torque.x
         if not math.isfinite(tq):
             self.reject(f"{which} torque", f"t={t_ns / 1e9:.6f} s: torque.x = {tq!r} (not finite)")
             return
@@ -129,8 +133,8 @@ class DrivetrainNode(WtNode):
         self.v_sp_vel[1] = x[15] + ref_speed * self.s_gen
         if not (np.isfinite(self.v_sp_pos).all() and np.isfinite(self.v_sp_vel).all()):
             raise Stop(1, f"non-finite drive-train state at t={t:.6f} s; refusing to publish it")
-        self.set_stamp(self.m_speeds.header, k * self.dt_ns)
-        self.p_speeds.publish(self.m_speeds)
+        self.c_speeds.stamp(k * self.dt_ns)
+        self.p_speeds.publish(self.c_speeds.data())
 
     def _publish_state(self, k: int, x: np.ndarray, ta: float, tg: float) -> None:
         """joint_states / torsion / loads of state ``x`` at t_k with the torques held over step k."""
@@ -149,9 +153,9 @@ class DrivetrainNode(WtNode):
             if not np.isfinite(v).all():
                 raise Stop(1, f"non-finite drive-train output at t={t:.6f} s; refusing to publish it")
         t_ns = k * self.dt_ns
-        for m, p in ((self.m_js, self.p_js), (self.m_tor, self.p_tor), (self.m_loads, self.p_loads)):
-            self.set_stamp(m.header, t_ns)
-            p.publish(m)
+        for c, p in ((self.c_js, self.p_js), (self.c_tor, self.p_tor), (self.c_loads, self.p_loads)):
+            c.stamp(t_ns)
+            p.publish(c.data())
         self.sim_ns = t_ns
 
     # lockstep ------------------------------------------------------------------------------------

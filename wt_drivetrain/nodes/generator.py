@@ -9,13 +9,12 @@ reactive_power [var]), stamped with the state's time (values held over that step
 """
 from __future__ import annotations
 
-import array
 import math
 import sys
 
 from .. import schema
 from ..coupling.contract import GeneratorInput
-from ._base import Stop, main_for
+from ._base import CdrTemplate, Stop, main_for
 from ._responder import ResponderNode
 
 
@@ -28,11 +27,14 @@ class GeneratorNode(ResponderNode):
         from sensor_msgs.msg import JointState
 
         self.component = self.sim.generator
-        self.m_wrench = WrenchStamped()
-        self.m_elec = JointState()
-        self.m_elec.name = list(schema.ELECTRICAL_NAMES)
-        self.m_elec.position = array.array("d", bytes(8 * len(schema.ELECTRICAL_NAMES)))
-        self.elec = self.m_elec.position      # the setter may copy: write into the held array
+        # pre-serialised messages patched in place (raw publish)
+        self.c_wrench = CdrTemplate(WrenchStamped(), ("wrench.torque.x",))
+        self.v_torque = self.c_wrench.views["wrench.torque.x"]
+        m = JointState()
+        m.name = list(schema.ELECTRICAL_NAMES)
+        m.position = [0.0] * len(schema.ELECTRICAL_NAMES)
+        self.c_elec = CdrTemplate(m, ("position",))
+        self.elec = self.c_elec.views["position"]
 
     def answer(self, k, t_ns, velocity, position) -> None:
         out = self.component.step(self.t_of(k), self.dt, GeneratorInput(speed=velocity[1]))
@@ -40,14 +42,12 @@ class GeneratorNode(ResponderNode):
         if not (math.isfinite(out.torque) and all(math.isfinite(v) for v in vals)):
             raise Stop(1, f"generator component returned a non-finite output at t={t_ns / 1e9:.6f} s "
                           f"(torque {out.torque!r}); refusing to publish it")
-        w = self.m_wrench
-        self.set_stamp(w.header, t_ns)
-        w.wrench.torque.x = out.torque
-        self.pubs["generator_wrench"].publish(w)
-        e = self.elec
-        e[0], e[1], e[2], e[3] = vals
-        self.set_stamp(self.m_elec.header, t_ns)
-        self.pubs["electrical"].publish(self.m_elec)
+        self.v_torque[0] = out.torque
+        self.c_wrench.stamp(t_ns)
+        self.pubs["generator_wrench"].publish(self.c_wrench.data())
+        self.elec[:] = vals
+        self.c_elec.stamp(t_ns)
+        self.pubs["electrical"].publish(self.c_elec.data())
 
 
 def main(argv=None) -> int:

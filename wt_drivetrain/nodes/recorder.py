@@ -51,6 +51,7 @@ class RecorderNode(WtNode):
         except re.error as exc:
             raise ValueError(f"topics = {patterns!r}: invalid regular expression ({exc})") from None
         self.ack_every = int(self.param("ack_every", 20))
+        self.batch = float(self.param("batch_s", 0.004))
         self.every = int(self.param("clock_every", 1))
         compression = str(self.param("compression", "zstd"))
         self.writer = BagWriter(out, compression=compression, metadata={
@@ -143,6 +144,9 @@ class RecorderNode(WtNode):
             while True:
                 self.check_signal()
                 got = self.loop.spin_once(0.05)
+                if got and self.batch > 0:
+                    time.sleep(self.batch)      # off the critical path: take messages in batches
+                    got += self.loop.poll()
                 now = time.monotonic()
                 if got:
                     last_progress = now
