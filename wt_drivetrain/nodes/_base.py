@@ -448,3 +448,34 @@ def parse_wrench_torque_x(data: bytes) -> tuple[int, float] | None:
         return None
     (tx,) = struct.unpack_from("<d", data, 4 + off + 24)
     return sec * 1_000_000_000 + nsec, tx
+
+
+def parse_joint_state_pv(data: bytes):
+    """(stamp ns, position, velocity) of a raw sensor_msgs/JointState (XCDR1 little endian), else None.
+
+    position / velocity are tuples of floats; effort is not read."""
+    import struct
+
+    try:
+        if data[1] != 1:
+            return None
+        sec, nsec, slen = struct.unpack_from("<iII", data, 4)
+        o = 12 + slen                               # body offsets (after the 4-byte encapsulation)
+        o = (o + 3) & ~3
+        (nn,) = struct.unpack_from("<I", data, 4 + o)
+        o += 4
+        for _ in range(nn):
+            (ln,) = struct.unpack_from("<I", data, 4 + o)
+            o = (o + 4 + ln + 3) & ~3
+        out = []
+        for _ in range(2):
+            o = (o + 3) & ~3
+            (n,) = struct.unpack_from("<I", data, 4 + o)
+            o += 4
+            if n:
+                o = (o + 7) & ~7
+            out.append(struct.unpack_from(f"<{n}d", data, 4 + o))
+            o += 8 * n
+        return sec * 1_000_000_000 + nsec, out[0], out[1]
+    except (struct.error, IndexError):
+        return None

@@ -11,7 +11,7 @@ import math
 import time
 
 from .. import schema
-from ._base import EXIT_OK, Stop, WtNode, latest_qos, step_qos
+from ._base import EXIT_OK, Stop, WtNode, latest_qos, parse_joint_state_pv, step_qos
 
 
 class ResponderNode(WtNode):
@@ -37,7 +37,7 @@ class ResponderNode(WtNode):
         self.next_k = 0
         self.answered = -1
         self.stats.update(steps=0, skipped=0, rejected=0)
-        self.loop.add(self.topic("speeds"), JointState, self._on_state, qos)
+        self.loop.add(self.topic("speeds"), JointState, self._on_state, qos, raw=True)
         self.setup()
 
     # hooks ---------------------------------------------------------------------------------------
@@ -49,18 +49,26 @@ class ResponderNode(WtNode):
         raise NotImplementedError
 
     # -------------------------------------------------------------------------------------------
-    def _on_state(self, msg) -> None:
-        t_ns = schema.stamp_to_ns(msg.header.stamp)
+    def _on_state(self, data: bytes) -> None:
+        parsed = parse_joint_state_pv(data)
+        if parsed is None:              # not XCDR1 little endian: the generic way
+            from rclpy.serialization import deserialize_message
+            from sensor_msgs.msg import JointState
+
+            m = deserialize_message(data, JointState)
+            parsed = (schema.stamp_to_ns(m.header.stamp), tuple(m.position), tuple(m.velocity))
+        t_ns, position, velocity = parsed
         k = self.k_of(t_ns)
         if k < self.next_k:
             return                      # duplicate / old: already answered
-        if len(msg.velocity) != len(self.dof_names) or len(msg.position) != len(self.dof_names):
-            self.reject("drivetrain state", f"t={t_ns / 1e9:.6f} s: {len(msg.velocity)} speeds, "
-                        f"{len(msg.position)} angles, expected {len(self.dof_names)}")
+        if len(velocity) != len(self.dof_names) or len(position) != len(self.dof_names):
+            self.reject("drivetrain state", f"t={t_ns / 1e9:.6f} s: {len(velocity)} speeds, "
+                        f"{len(position)} angles, expected {len(self.dof_names)}")
             return
-        if not all(math.isfinite(v) for v in msg.velocity) or not all(math.isfinite(v) for v in msg.position):
+        if not all(math.isfinite(v) for v in velocity) or not all(math.isfinite(v) for v in position):
             self.reject("drivetrain state", f"t={t_ns / 1e9:.6f} s: non-finite value")
             return
+        msg = (position, velocity)
         if self.mode == "realtime":
             self.pending.clear()
         self.pending[k] = msg
@@ -84,7 +92,7 @@ class ResponderNode(WtNode):
     def _answer(self, k: int, msg) -> None:
         t_ns = k * self.dt_ns
         self.sim_ns = t_ns
-        self.answer(k, t_ns, msg.velocity, msg.position)
+        self.answer(k, t_ns, msg[1], msg[0])
         self.answered = k
         self.next_k = k + 1
         self.stats["steps"] += 1
