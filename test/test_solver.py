@@ -6,7 +6,6 @@ import warnings
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
 
 from test.conftest import PAPER_YAML
 from wt_drivetrain import analysis
@@ -120,46 +119,22 @@ def test_mcap_output_reads_back_identically(tmp_path, steady_run):
 
 
 def test_agrees_with_independent_solve_ivp_integration_of_the_same_equations():
-    """Reference: eq. (2) + eqs. (19)-(21) written out here and integrated by scipy's Radau at
-    tight tolerance (no ZOH, no exact exponentials); the aero torque is the same surface lookup."""
-    from wt_drivetrain.aero.component import aero_step_kernel
-    from wt_drivetrain.generator.machine import machine_from_params
+    """Reference: test/reference_model.py (eqs. (2), (17)-(21) written out, Radau at rtol 1e-10)."""
+    from test.reference_model import solve_reference
 
     c = cfg(**{"wind.kind": "step", "wind.change_time": 0.2, "wind.change": 2.0})
     T = 1.5
     sim = Simulation(c, T)
-    y0 = np.concatenate([sim.drivetrain.state, sim.generator.state])
+    ref = solve_reference(sim, T, np.arange(int(round(T / sim.dt)) + 1) * sim.dt)
     ours = sim.run()
-    model, m = sim.model, machine_from_params(c.generator)
-    J, C, D = (np.asarray(a) for a in (model.J, model.C, model.D))
-    Jinv = np.linalg.inv(J)
-    aero_args = sim.aero.kernel_args()
-    we, us, d = m.w_supply, m.u_supply, m.lss * m.lrr - m.lm ** 2
-
-    def rhs(t, y):
-        phi, phid = y[:8], y[8:16]
-        ps, pr = complex(y[16], y[17]), complex(y[18], y[19])
-        i_s = (m.lrr * ps - m.lm * pr) / d                       # eq. (19)
-        i_r = (-m.lm * ps + m.lss * pr) / d
-        dps = us - m.rs * i_s - 1j * we * ps                     # eq. (17)
-        dpr = -m.rr * i_r - 1j * (we - m.pole_pairs * phid[7]) * pr  # eq. (18), u_r = 0
-        tg = 1.5 * m.pole_pairs * m.lm / d * (ps * pr.conjugate()).imag  # eq. (21)
-        ta = aero_step_kernel(t, phid[0], phi[0], c.operating.pitch, *aero_args)[0]
-        ext = np.zeros(8)
-        ext[0], ext[7] = ta, tg
-        acc = Jinv @ (ext - C @ phi - D @ phid)                  # eq. (2)
-        return np.concatenate([phid, acc, [dps.real, dps.imag, dpr.real, dpr.imag]])
-
-    ref = solve_ivp(rhs, (0, T), y0, method="Radau", t_eval=ours.t, rtol=1e-10, atol=1e-12,
-                    max_step=2e-4)
-    assert ref.success
+    model = sim.model
     lss_ref = model.element("lss").load(ref.y[:8].T)
     gen_speed_ref = ref.y[15]
     dyn_lss = np.max(np.abs(lss_ref - lss_ref[0]))
     dyn_speed = np.max(np.abs(gen_speed_ref - gen_speed_ref[0]))
     assert dyn_lss > 1e3 and dyn_speed > 1e-3  # the step really excites the train
     err_lss = np.max(np.abs(ours.load("lss") - lss_ref)) / dyn_lss
-    print(f"max error vs solve_ivp: LSS torque {err_lss:.2e}, generator speed "
-          f"{np.max(np.abs(ours.speed[:, 7] - gen_speed_ref)) / dyn_speed:.2e} of the dynamic range")
+    err_speed = np.max(np.abs(ours.speed[:, 7] - gen_speed_ref)) / dyn_speed
+    print(f"max error vs solve_ivp: LSS torque {err_lss:.2e}, generator speed {err_speed:.2e} of the dynamic range")
     assert err_lss < 0.005
-    assert np.max(np.abs(ours.speed[:, 7] - gen_speed_ref)) < 0.005 * dyn_speed
+    assert err_speed < 0.005
