@@ -376,42 +376,44 @@ def env_summary() -> str:
 
 
 class CdrTemplate:
-    """A message pre-serialised once; per step only its numbers are patched in place.
+    """A message serialised once; per step only its numbers are patched in place.
 
-    ``paths`` name float fields (``'wrench.torque.x'``) or float arrays (``'position'``, whose length
-    is fixed by the message given); :attr:`views` maps each to a numpy float64 view into the CDR
-    buffer.  The header stamp (every message of ours starts with one) is at bytes 4..12.
-    Publishing ``bytes(self.buf)`` is a raw publish: no Python-to-C message conversion per step.
+    ``body`` is the message as a dict (the :mod:`wt_drivetrain.schema` builders), encoded with the same
+    ``mcap_ros2`` CDR encoder the in-process solver's bags use (exact length, zero padding, so the bytes
+    are deterministic).  ``paths`` name float fields (``'wrench.torque.x'``) or float arrays
+    (``'position'``, length fixed by ``body``); :attr:`views` maps each to a numpy float64 view into the
+    buffer.  The header stamp (every message of ours starts with one) is at bytes 4..12.  Publishing
+    ``bytes(self.buf)`` is a raw publish: no Python-to-C message conversion per step.
     """
 
-    def __init__(self, msg, paths: Sequence[str]):
+    def __init__(self, msg_type: str, body: dict, paths: Sequence[str]):
+        import copy
         import struct
 
         import numpy as np
-        from rclpy.serialization import serialize_message
+        from mcap_ros2._dynamic import serialize_dynamic
 
+        body = copy.deepcopy(body)
+        enc = serialize_dynamic(msg_type, schema.message_definition(msg_type))[msg_type]
         sizes = {}
+        bases = []
         for i, path in enumerate(paths):
-            obj, attr = _resolve(msg, path)
-            cur = getattr(obj, attr)
-            n = len(cur) if not isinstance(cur, float) else 0
+            obj, attr = _resolve(body, path)
+            cur = obj[attr]
+            n = len(cur) if isinstance(cur, (list, tuple)) else 0
             sizes[path] = n
             base = float.fromhex("0x1.3579bdf02468ap-900") * (1 + 0.0625 * i)
-            if n:
-                setattr(obj, attr, [base * (1 + 1e-6 * j) for j in range(n)])
-            else:
-                setattr(obj, attr, base)
-        self.buf = bytearray(serialize_message(msg))
+            bases.append(base)
+            obj[attr] = [base * (1 + 1e-6 * j) for j in range(n)] if n else base
+        self.buf = bytearray(enc(body))
         if self.buf[1] != 1:
             raise RuntimeError("CdrTemplate: expected little-endian CDR (XCDR1) encapsulation")
         self.views = {}
-        for i, path in enumerate(paths):
-            base = float.fromhex("0x1.3579bdf02468ap-900") * (1 + 0.0625 * i)
+        for path, base in zip(paths, bases):
             off = bytes(self.buf).find(struct.pack("<d", base))
             if off < 0 or off % 8 != 4:
                 raise RuntimeError(f"CdrTemplate: cannot locate {path}")
-            n = sizes[path]
-            v = np.frombuffer(self.buf, dtype="<f8", count=max(1, n), offset=off)
+            v = np.frombuffer(self.buf, dtype="<f8", count=max(1, sizes[path]), offset=off)
             v[:] = 0.0
             self.views[path] = v
         self._sec = np.frombuffer(self.buf, dtype="<i4", count=1, offset=4)
@@ -426,11 +428,11 @@ class CdrTemplate:
         return bytes(self.buf)
 
 
-def _resolve(msg, path: str):
+def _resolve(body: dict, path: str):
     *parents, attr = path.split(".")
-    obj = msg
+    obj = body
     for p in parents:
-        obj = getattr(obj, p)
+        obj = obj[p]
     return obj, attr
 
 

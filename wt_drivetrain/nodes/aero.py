@@ -23,14 +23,12 @@ class AeroNode(ResponderNode):
     OUTPUTS = (("aero_wrench", schema.WRENCH_STAMPED, 1), ("wind", schema.VECTOR3_STAMPED, 0))
 
     def setup(self) -> None:
-        from geometry_msgs.msg import Vector3Stamped, WrenchStamped
-
         self.component = self.sim.aero
         self.pitch = self.sim.pitch
         # pre-serialised messages patched in place (raw publish)
-        self.c_wrench = CdrTemplate(WrenchStamped(), ("wrench.torque.x", "wrench.force.x"))
+        self.c_wrench = CdrTemplate(schema.WRENCH_STAMPED, schema.wrench_stamped(0, 0.0, 0.0), ("wrench.torque.x", "wrench.force.x"))
         self.v_torque, self.v_thrust = self.c_wrench.views["wrench.torque.x"], self.c_wrench.views["wrench.force.x"]
-        self.c_wind = CdrTemplate(Vector3Stamped(), ("vector.x",))
+        self.c_wind = CdrTemplate(schema.VECTOR3_STAMPED, schema.vector3_stamped(0, 0.0), ("vector.x",))
         self.v_wind = self.c_wind.views["vector.x"]
 
     def answer(self, k, t_ns, velocity, position) -> None:

@@ -25,13 +25,8 @@ from ._base import EXIT_OK, CdrTemplate, Stop, WtNode, latest_qos, main_for, par
 
 
 def _jointstate(names, n: int, fields):
-    from sensor_msgs.msg import JointState
-
-    m = JointState()
-    m.name = list(names)
-    for f in fields:
-        setattr(m, f, [0.0] * n)
-    return m
+    z = [0.0] * n
+    return schema.joint_state(0, names, *(z if f in fields else () for f in ("position", "velocity", "effort")))
 
 
 class DrivetrainNode(WtNode):
@@ -68,16 +63,16 @@ class DrivetrainNode(WtNode):
         qos = step_qos() if self.mode == "lockstep" else latest_qos()
         self.qos = qos
         # pre-serialised messages; numpy views write straight into their CDR buffers (raw publish)
-        self.c_speeds = CdrTemplate(_jointstate(("hub", "generator"), 2, ("position", "velocity")),
+        self.c_speeds = CdrTemplate(schema.JOINT_STATE, _jointstate(("hub", "generator"), 2, ("position", "velocity")),
                                     ("position", "velocity"))
         self.v_sp_pos, self.v_sp_vel = self.c_speeds.views["position"], self.c_speeds.views["velocity"]
-        self.c_js = CdrTemplate(_jointstate(names, 8, ("position", "velocity", "effort")),
+        self.c_js = CdrTemplate(schema.JOINT_STATE, _jointstate(names, 8, ("position", "velocity", "effort")),
                                 ("position", "velocity", "effort"))
         self.v_js_pos, self.v_js_vel, self.v_js_eff = (self.c_js.views[f] for f in ("position", "velocity", "effort"))
-        self.c_tor = CdrTemplate(_jointstate(names, 8, ("position",)), ("position",))
+        self.c_tor = CdrTemplate(schema.JOINT_STATE, _jointstate(names, 8, ("position",)), ("position",))
         self.v_tor = self.c_tor.views["position"]
         ne = len(el_names)
-        self.c_loads = CdrTemplate(_jointstate(el_names, ne, ("position", "effort")), ("position", "effort"))
+        self.c_loads = CdrTemplate(schema.JOINT_STATE, _jointstate(el_names, ne, ("position", "effort")), ("position", "effort"))
         self.v_ld_pos, self.v_ld_eff = self.c_loads.views["position"], self.c_loads.views["effort"]
         self.p_speeds = self.node.create_publisher(JointState, self.topic("speeds"), qos)
         self.p_js = self.node.create_publisher(JointState, self.topic("joint_states"), qos)

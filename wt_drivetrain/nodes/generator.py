@@ -23,17 +23,12 @@ class GeneratorNode(ResponderNode):
     OUTPUTS = (("generator_wrench", schema.WRENCH_STAMPED, 1), ("electrical", schema.JOINT_STATE, 0))
 
     def setup(self) -> None:
-        from geometry_msgs.msg import WrenchStamped
-        from sensor_msgs.msg import JointState
-
         self.component = self.sim.generator
         # pre-serialised messages patched in place (raw publish)
-        self.c_wrench = CdrTemplate(WrenchStamped(), ("wrench.torque.x",))
+        self.c_wrench = CdrTemplate(schema.WRENCH_STAMPED, schema.wrench_stamped(0, 0.0, 0.0), ("wrench.torque.x",))
         self.v_torque = self.c_wrench.views["wrench.torque.x"]
-        m = JointState()
-        m.name = list(schema.ELECTRICAL_NAMES)
-        m.position = [0.0] * len(schema.ELECTRICAL_NAMES)
-        self.c_elec = CdrTemplate(m, ("position",))
+        names = schema.ELECTRICAL_NAMES
+        self.c_elec = CdrTemplate(schema.JOINT_STATE, schema.joint_state(0, names, [0.0] * len(names)), ("position",))
         self.elec = self.c_elec.views["position"]
 
     def answer(self, k, t_ns, velocity, position) -> None:

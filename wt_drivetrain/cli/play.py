@@ -1,0 +1,44 @@
+"""``wt-drivetrain play FILE.mcap [--rate R] [--loop] [--topics T ...]``: replay a bag with /clock."""
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("play", help="republish a recorded bag with its original timing and /clock",
+                       description="Runs player_node: messages in sim-time order, wall time scaled by "
+                                   "1/--rate, /clock from the bag (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).")
+    p.add_argument("bag", help="MCAP file")
+    p.add_argument("--rate", type=float, default=1.0, help="playback speed factor (2 = twice as fast)")
+    p.add_argument("--loop", action="store_true", help="play again and again until Ctrl-C")
+    p.add_argument("--topics", nargs="+", default=None, help="only these topics (and /clock)")
+    p.add_argument("--wait", type=float, default=0.0, metavar="S",
+                   help="wait up to S s for a subscriber on every topic before starting")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args) -> int:
+    import os
+
+    from . import UsageError
+    from .. import bags
+
+    if not args.rate > 0:
+        raise UsageError(f"--rate {args.rate!r}: must be > 0")
+    try:
+        bags.info(args.bag)
+    except bags.BagError as exc:
+        raise UsageError(str(exc)) from None
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    from ..nodes._base import main_for
+    from ..nodes.player import PlayerNode
+
+    argv = ["player_node", "--ros-args", "-p", f"bag:={args.bag}", "-p", f"rate:={float(args.rate)!r}",
+            "-p", f"loop:={'true' if args.loop else 'false'}", "-p", f"wait_for_subscribers:={float(args.wait)!r}"]
+    if args.topics:
+        argv += ["-p", "topics:=[" + ",".join(f"'{t}'" for t in args.topics) + "]"]
+    code = main_for(PlayerNode, argv)
+    if code == 2:
+        return 2
+    return code

@@ -1,0 +1,107 @@
+"""player_node: republish a recorded MCAP bag with its original timing, and /clock from the bag.
+
+Messages are published raw (the recorded CDR bytes) in log-time order; the wall time between two
+messages is their sim-time difference / ``rate``.  ``/clock`` is published from the bag's own
+``/clock`` messages (or, for a bag without them, from every message's log time), so any node with
+``use_sim_time`` sees the run as it happened.  Parameters: ``bag`` (path), ``rate`` (default 1),
+``loop`` (bool), ``topics`` (list of topic names; default all).
+
+    ros2 run wt_drivetrain player_node --ros-args -p bag:=run.mcap -p rate:=2.0
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+from ._base import EXIT_OK, Stop, WtNode, main_for, message_class, step_qos
+
+
+class PlayerNode(WtNode):
+    NAME = "player_node"
+    NEEDS_CONFIG = False
+
+    def __init__(self, argv=None) -> None:
+        super().__init__(argv)
+        from .. import bags
+
+        self.bag = str(self.param("bag", ""))
+        if not self.bag:
+            raise ValueError("bag: missing parameter, the MCAP file to play (-p bag:=run.mcap)")
+        self.rate = float(self.param("rate", 1.0))
+        if not self.rate > 0:
+            raise ValueError(f"rate = {self.rate!r}: out of range, allowed > 0")
+        self.loop_play = bool(self.param("loop", False))
+        topics = self.param("topics", [""])
+        self.topics = [t for t in (topics if isinstance(topics, (list, tuple)) else [topics]) if t] or None
+        self.wait_s = float(self.param("wait_for_subscribers", 0.0))
+        report = bags.ReadReport(self.bag)
+        self.messages = [m for m in bags.iter_raw(self.bag, report=report)]
+        if not report.complete:
+            self.log.warning(report.describe())
+        if self.topics is not None:
+            known = {m.topic for m in self.messages}
+            missing = [t for t in self.topics if t not in known]
+            if missing:
+                raise ValueError(f"topics: {', '.join(missing)} not in {self.bag} (it has {', '.join(sorted(known))})")
+            keep = set(self.topics) | {"/clock"}
+            self.messages = [m for m in self.messages if m.topic in keep]
+        if not self.messages:
+            raise ValueError(f"{self.bag}: no messages to play")
+        self.messages.sort(key=lambda m: m.log_time_ns)
+        self.has_clock = any(m.topic == "/clock" for m in self.messages)
+        self.pubs = {}
+        for m in self.messages:
+            if m.topic not in self.pubs:
+                self.pubs[m.topic] = self.node.create_publisher(message_class(m.msg_type), m.topic, step_qos())
+        if not self.has_clock:
+            from rosgraph_msgs.msg import Clock
+
+            self.clock_pub = self.node.create_publisher(Clock, "/clock", step_qos())
+        self.stats.update(published=0, loops=0)
+
+    def run(self) -> int:
+        if self.wait_s > 0:
+            end = time.monotonic() + self.wait_s
+            while time.monotonic() < end and not all(p.get_subscription_count() for p in self.pubs.values()):
+                self.check_signal()
+                time.sleep(0.02)
+        self.log.info(f"playing {len(self.messages)} messages from {self.bag} at x{self.rate:g}"
+                      + (" (loop)" if self.loop_play else ""))
+        while True:
+            self._play_once()
+            self.stats["loops"] += 1
+            if not self.loop_play:
+                break
+        self.linger(list(self.pubs.values()), 5.0)
+        self.log.info(f"PLAY-SUMMARY published={self.stats['published']} loops={self.stats['loops']}")
+        return EXIT_OK
+
+    def _play_once(self) -> None:
+        from rosgraph_msgs.msg import Clock
+
+        t0_sim = self.messages[0].log_time_ns
+        t0 = time.monotonic()
+        clock = Clock()
+        for m in self.messages:
+            due = t0 + (m.log_time_ns - t0_sim) / 1e9 / self.rate
+            while True:
+                self.check_signal()
+                left = due - time.monotonic()
+                if left <= 0:
+                    break
+                time.sleep(min(left, 0.05))
+            if not self.has_clock:
+                clock.clock.sec, clock.clock.nanosec = divmod(m.log_time_ns, 1_000_000_000)
+                self.clock_pub.publish(clock)
+            self.pubs[m.topic].publish(m.data)
+            self.sim_ns = m.log_time_ns
+            self.stats["published"] += 1
+            self.diagnostics(0, "playing")
+
+
+def main(argv=None) -> int:
+    return main_for(PlayerNode, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
