@@ -29,7 +29,7 @@ def generate_launch_description():
     nodes.append(Node(package="wt_drivetrain", executable="recorder_node", name="recorder_node", output="screen",
                       parameters=[config, common, {"output": record}], condition=IfCondition(recording)))
     stop_on_exit = [RegisterEventHandler(OnProcessExit(target_action=n, on_exit=[EmitEvent(event=Shutdown())]))
-                    for n in nodes[:4]]
+                    for n in nodes[3:4]]   # the drivetrain ends the run (also when a peer dies: timeout)
     return LaunchDescription([
         DeclareLaunchArgument("config", default_value=os.path.join(share, "config", "paper.yaml")),
         DeclareLaunchArgument("mode", default_value="lockstep", description="lockstep | realtime"),

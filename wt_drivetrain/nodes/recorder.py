@@ -178,7 +178,8 @@ class RecorderNode(WtNode):
         self._finished = True
         self.writer.close()
         counts = " ".join(f"{t}={c}" for t, c in sorted(self.writer.counts.items()))
-        self.log.info(f"RECORDED {sum(self.writer.counts.values())} messages to {self.path}: {counts}")
+        self.log.info(f"RECORDED {sum(self.writer.counts.values())} messages to {self.path}: {counts} "
+                      f"cpu_s={time.process_time():.3f}")
 
     def close(self) -> None:
         try:
