@@ -31,10 +31,23 @@ $(STAMP): setup.py setup.cfg package.xml
 	    --build-base build --install-base install >/dev/null
 	@touch $@
 
+WT := $(BIN)/wt-drivetrain
+PAPER := config/paper.yaml
+CONSISTENT := config/paper.yaml config/generating.yaml
+CONSISTENT_WIND := --set wind.kind=turbulent --set wind.shear_exponent=0.2 --set wind.tower_shadow=true
+
 demo: $(STAMP)
 	@mkdir -p $(OUT)
-	$(BIN)/wt-drivetrain modal config/paper.yaml --model paper --plot $(OUT)/mode_shapes_paper.png
-	$(BIN)/wt-drivetrain modal config/paper.yaml --model kinematic --plot $(OUT)/mode_shapes_kinematic.png
+	@echo "== 1. natural frequencies and mode shapes (paper eq. 24, Fig. 5)"
+	$(WT) modal $(PAPER) --model paper --plot $(OUT)/mode_shapes_paper.png
+	$(WT) modal $(PAPER) --model kinematic --plot $(OUT)/mode_shapes_kinematic.png
+	@echo "== 2. the paper's set-up: paper matrix and generator, torques applied at t = 0 (Figs. 6-7)"
+	$(WT) simulate $(PAPER) --set drivetrain.model=paper --duration 30 --out $(OUT)/paper_setup --no-progress
+	$(WT) analyze $(OUT)/paper_setup/run.mcap --out $(OUT)/paper_setup --report
+	@echo "== 3. physically consistent: spinning drive train, generating machine, turbulent wind + 3P"
+	$(WT) simulate $(CONSISTENT) $(CONSISTENT_WIND) --duration 60 --out $(OUT)/consistent
+	$(WT) analyze $(OUT)/consistent/run.mcap --skip 5 --out $(OUT)/consistent --report
+	@echo "== reports: $(OUT)/paper_setup/report.html  $(OUT)/consistent/report.html"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -ra test

@@ -319,6 +319,24 @@ class BagInfo:
         return max(0, self.end_ns - self.start_ns) / 1e9
 
 
+def read_metadata(path: str | Path, name: str = "wt_drivetrain") -> dict[str, str]:
+    """Key/values of the MCAP metadata record ``name`` ({} if absent; tolerant of truncation)."""
+    from mcap.records import Metadata
+    from mcap.stream_reader import StreamReader
+
+    path = Path(path)
+    _check_magic(path)
+    out: dict[str, str] = {}
+    with open(path, "rb") as f:
+        try:
+            for rec in StreamReader(f, skip_magic=False, emit_chunks=False).records:
+                if isinstance(rec, Metadata) and rec.name == name:
+                    out.update(rec.metadata)
+        except Exception:  # truncated: what was read is returned
+            pass
+    return out
+
+
 def info(path: str | Path) -> BagInfo:
     """Topics, types, counts and time range (scans the file; works on truncated bags too)."""
     path = Path(path)

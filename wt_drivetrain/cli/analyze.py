@@ -14,7 +14,10 @@ def register(sub) -> argparse.ArgumentParser:
                                    "shaft torques, DAF and DEL of an MCAP run.")
     p.add_argument("bag", type=Path, help="MCAP file")
     p.add_argument("--config", type=Path, nargs="+", default=None,
-                   help="parameter file(s) of the run, to label peaks with modal/excitation frequencies")
+                   help="parameter file(s) of the run, to label peaks with modal/excitation frequencies "
+                        "(default: the config embedded in the bag by `simulate`, if any)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a parameter of --config")
     p.add_argument("--out", type=Path, default=None, help="directory for summary.json and figures")
     p.add_argument("--report", action="store_true", help="also write OUT/report.html (needs --config)")
     p.add_argument("--skip", type=float, default=0.0, help="seconds of start transient to leave out")
@@ -25,18 +28,26 @@ def register(sub) -> argparse.ArgumentParser:
 
 def run(args) -> int:
     from ..analysis import load_run, summarize
-    from ..params import load_config
     from . import UsageError
 
-    config = load_config(args.config) if args.config else None
     data = load_run(args.bag)
+    if args.config:
+        from ._common import config_from_args
+
+        config = config_from_args(args)
+    else:
+        from ..bags import read_metadata
+        from ..params import config_from_yaml_text
+
+        text = read_metadata(args.bag).get("config_yaml")
+        config = config_from_yaml_text(text, f"{args.bag} (embedded config)") if text else None
     summary = summarize(data, config, skip_s=args.skip)
     if args.out is not None:
         out = ensure_outdir(args.out)
         (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
         if args.report:
             if config is None:
-                raise UsageError("--report needs --config (the run's parameter files)")
+                raise UsageError("--report needs --config (the run's parameter files): this bag embeds none")
             from ..report import write_report
 
             summary["report"] = str(write_report(data, config, summary, out))

@@ -34,6 +34,9 @@ import numba
 import numpy as np
 from scipy.optimize import brentq
 
+from ..aero.component import aero_step_kernel
+from ..drivetrain.component import drivetrain_step_kernel
+from ..generator.models import generator_electrical_kernel, generator_step_kernel
 from ..params import Config, ConfigError
 
 RPM = 2.0 * math.pi / 60.0
@@ -45,8 +48,7 @@ class StepSizeWarning(UserWarning):
 
 @numba.njit(cache=True)
 def _fused_loop(n, t0, dt, ref_speed, s_hub, s_gen, pitch, x, gen_state,
-                Ad, b_aero, b_gen, aero_args, gen_args, aero_kernel, gen_kernel, dt_kernel,
-                out_x, out_aero, out_gen, out_gen_state):
+                Ad, b_aero, b_gen, aero_args, gen_args, out_x, out_aero, out_gen, out_gen_state):
     """``n`` coupled steps; row k of the outputs holds the state at t_k and the torques held over
     [t_k, t_k + dt]; row n the final state."""
     nan = math.nan
@@ -59,19 +61,26 @@ def _fused_loop(n, t0, dt, ref_speed, s_hub, s_gen, pitch, x, gen_state,
             out_x[k, i] = x[i]
         for i in range(4):
             out_gen_state[k, i] = gen_state[i]
-        ta, thrust, wind, cp, tsr = aero_kernel(t, hub_speed, hub_angle, pitch, *aero_args)
-        tg = gen_kernel(gen_state, t, dt, gen_speed, nan, *gen_args)
+        ta, thrust, wind, cp, tsr = aero_step_kernel(t, hub_speed, hub_angle, pitch, *aero_args)
+        tg = generator_step_kernel(gen_state, t, dt, gen_speed, nan, *gen_args)
         out_aero[k, 0] = ta
         out_aero[k, 1] = thrust
         out_aero[k, 2] = wind
         out_aero[k, 3] = cp
         out_aero[k, 4] = tsr
         out_gen[k] = tg
-        dt_kernel(x, Ad, b_aero, b_gen, ta, tg)
+        drivetrain_step_kernel(x, Ad, b_aero, b_gen, ta, tg)
     for i in range(16):
         out_x[n, i] = x[i]
     for i in range(4):
         out_gen_state[n, i] = gen_state[i]
+
+
+@numba.njit(cache=True)
+def _electrical_series(states, t, speed, out, gen_args):
+    """Electrical outputs of every stored flux state (same kernel the generator node uses)."""
+    for i in range(states.shape[0]):
+        out[i, :] = generator_electrical_kernel(states[i], t[i], speed[i], *gen_args)
 
 
 @dataclass
@@ -162,8 +171,11 @@ class SimulationResult:
                                                      else float(_leaf(example, p)), (len(keep),))
                                      for p in tpl.paths])
             encoded[key] = (schema.topic_name(key, ns), msg_type, tpl.render(table))
-        with BagWriter(path, metadata={"source": "wt_drivetrain in-process solver",
-                                       **{k: str(v) for k, v in self.metadata.items()}}) as w:
+        from ..params import config_to_yaml
+
+        meta = {"source": "wt_drivetrain in-process solver", "config_yaml": config_to_yaml(self.config),
+                **{k: str(v) for k, v in self.metadata.items()}}
+        with BagWriter(path, metadata=meta) as w:
             for j, t_ns in enumerate(stamps.tolist()):
                 for topic, msg_type, rows in encoded.values():
                     w.write_raw(topic, msg_type, rows[j], t_ns)
@@ -297,8 +309,6 @@ class Simulation:
         return speed_ratios(config.drivetrain)
 
     def _aero_torque(self, omega: float) -> float:
-        from ..aero.component import aero_step_kernel
-
         return float(aero_step_kernel(0.0, omega, 0.0, self.pitch, *self.aero.kernel_args())[0])
 
     def _gen_torque_steady(self, speed: float) -> float:
@@ -336,9 +346,6 @@ class Simulation:
     # --------------------------------------------------------------------------------------------
     def run(self, duration: float | None = None, *, method: str = "fused", progress: bool = False) -> SimulationResult:
         """Simulate ``duration`` [s] (default ``simulation.duration``) and return the series."""
-        from ..aero.component import aero_step_kernel
-        from ..drivetrain.component import drivetrain_step_kernel
-        from ..generator.models import generator_step_kernel
 
         duration = self.duration if duration is None else duration
         n = check_duration(duration, self.dt)
@@ -356,12 +363,12 @@ class Simulation:
         s_hub, s_gen = float(self.ratios[0]), float(self.ratios[-1])
         t_wall = time.perf_counter()
         if method == "fused":
+            aero_args, gen_args = self.aero.kernel_args(), self.generator.kernel_args()
             chunks = _chunks(n, progress)
             done = 0
             for m, bar in chunks:
                 _fused_loop(m, done * dt, dt, self.ref_speed, s_hub, s_gen, self.pitch, x, gen_state, Ad, b_aero,
-                            b_gen, self.aero.kernel_args(), self.generator.kernel_args(), aero_step_kernel,
-                            generator_step_kernel, drivetrain_step_kernel, out_x[done:done + m + 1],
+                            b_gen, aero_args, gen_args, out_x[done:done + m + 1],
                             out_aero[done:done + m], out_gen[done:done + m], out_gs[done:done + m + 1])
                 done += m
                 if bar is not None:
@@ -418,12 +425,8 @@ class Simulation:
         defl = phi @ B.T
         loads = defl * k
         # electrical outputs from the stored flux states (off the hot path)
-        from ..generator.models import generator_electrical_kernel
-
         elec_full = np.empty((n + 1, len(ELECTRICAL_FIELDS)))
-        args = self.generator.kernel_args()
-        for i in range(n + 1):
-            elec_full[i] = generator_electrical_kernel(out_gs[i], t[i], float(speed[i, 7]), *args)
+        _electrical_series(out_gs, t, np.ascontiguousarray(speed[:, 7]), elec_full, self.generator.kernel_args())
         fi = {f: j for j, f in enumerate(ELECTRICAL_FIELDS)}
         i_rms = np.hypot(elec_full[:, fi["is_re"]], elec_full[:, fi["is_im"]]) / math.sqrt(2.0)
         electrical = np.column_stack([elec_full[:, fi["slip"]], i_rms, elec_full[:, fi["active_power"]],
@@ -446,7 +449,7 @@ def _chunks(n: int, progress: bool):
     from tqdm import tqdm
 
     bar = tqdm(total=n, unit="step", unit_scale=True, desc="simulate", leave=False)
-    size = max(1000, n // 100)
+    size = max(5000, n // 50)
     out = []
     left = n
     while left > 0:

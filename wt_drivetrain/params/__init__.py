@@ -13,7 +13,7 @@ The same nested keys reach a ROS node as dotted parameter names (``drivetrain.in
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -21,14 +21,15 @@ import yaml
 
 from .core import ConfigError, build, describe, flatten, param, to_mapping, unflatten
 from .aero import AeroParams, WindParams
+from .control import ControllerParams, ConverterParams, PitchActuatorParams
 from .drivetrain import DrivetrainParams
 from .generator import GeneratorParams
 from .operating import OperatingPoint, SimulationParams
 from .rotor import RotorParams
 
 __all__ = [
-    "AeroParams", "Config", "ConfigError", "WindParams", "DrivetrainParams", "GeneratorParams", "OperatingPoint", "RotorParams",
-    "SimulationParams", "build", "config_from_mapping", "config_from_ros_parameters", "describe",
+    "AeroParams", "Config", "ControllerParams", "ConverterParams", "PitchActuatorParams", "ConfigError", "WindParams", "DrivetrainParams", "GeneratorParams", "OperatingPoint", "RotorParams",
+    "SimulationParams", "build", "config_to_yaml", "config_from_yaml_text", "config_from_mapping", "config_from_ros_parameters", "describe",
     "flatten", "load_config", "param", "to_mapping", "unflatten",
 ]
 
@@ -44,6 +45,8 @@ class Config:
     simulation: SimulationParams
     aero: AeroParams
     wind: WindParams
+    controller: ControllerParams = field(default_factory=ControllerParams)        # docs/control.md
+    pitch_actuator: PitchActuatorParams = field(default_factory=PitchActuatorParams)
 
 
 ROS_KEY = "ros__parameters"
@@ -114,6 +117,20 @@ def load_config(
         return config_from_mapping(mapping)
     except ConfigError as exc:
         raise ConfigError(f"{', '.join(str(p) for p in paths)}: {exc}") from None
+
+
+def config_to_yaml(config: Config) -> str:
+    """The whole config as a ROS 2 parameter file (``/**: ros__parameters: ...``), loadable again."""
+    return yaml.safe_dump({"/**": {ROS_KEY: to_mapping(config)}}, sort_keys=False)
+
+
+def config_from_yaml_text(text: str, source: str = "<text>") -> Config:
+    """Inverse of :func:`config_to_yaml` (e.g. the config embedded in an MCAP's metadata)."""
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{source}: not valid YAML: {exc}") from exc
+    return config_from_mapping(_parameters_section(doc, source))
 
 
 def config_from_ros_parameters(flat: Mapping[str, Any]) -> Config:
