@@ -30,7 +30,13 @@ def plot_time_series(run: RunData, path: str | Path, title: str = "") -> Path:
     t, x = oscillation(run)
     fig, axes = plt.subplots(len(run.dof), 1, figsize=(9, 12), sharex=True)
     for i, (ax, name) in enumerate(zip(axes, run.dof)):
-        ax.plot(t, 1e3 * x[:, i], lw=0.7)
+        if np.ptp(x[:, i]) < 1e-9:  # round-off only: a body this variant does not couple
+            ax.plot(t, np.zeros_like(t), lw=0.7)
+            ax.set_ylim(-1, 1)
+            ax.text(0.5, 0.5, "no motion (not coupled in this model variant)", transform=ax.transAxes,
+                    ha="center", va="center", fontsize=8, color="0.4")
+        else:
+            ax.plot(t, 1e3 * x[:, i], lw=0.7)
         ax.set_ylabel(f"{name}\n[mrad]", fontsize=8)
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
