@@ -20,7 +20,7 @@ from ..coupling.contract import GeneratorInput, GeneratorOutput
 from ..params import Config, GeneratorParams
 from .grid import event_args
 from .machine import Machine, machine_from_params
-from .models import (REDUCED, FULL, generator_electrical_kernel, generator_steady_state_kernel,
+from .models import (REDUCED, FULL, TORQUE, generator_electrical_kernel, generator_steady_state_kernel,
                      generator_step_kernel)
 from .steady import Pullout, equivalent_circuit, pullout, slip_of_speed
 
@@ -39,9 +39,12 @@ def operating_speed(config: Config) -> float:
 def kernel_args_of(g: GeneratorParams) -> tuple:
     """Float tuple passed after ``(state, t, dt, speed, torque_command)`` to :func:`generator_step_kernel`."""
     m = machine_from_params(g)
-    return (REDUCED if g.model == "reduced" else FULL,
+    c = g.converter
+    flag = TORQUE if g.supply == "converter_torque" else (REDUCED if g.model == "reduced" else FULL)
+    return (flag,
             float(m.rs), float(m.rr), float(m.lm), float(m.lss), float(m.lrr), float(m.pole_pairs),
-            float(m.u_supply), float(m.f_supply), 1.0 if m.v_per_f else 0.0) + event_args(g)
+            float(m.u_supply), float(m.f_supply), 1.0 if m.v_per_f else 0.0) + event_args(g) + (
+            float(c.time_constant), float(c.max_torque), float(c.max_power), float(c.efficiency))
 
 
 @dataclass(frozen=True)
@@ -95,9 +98,14 @@ class GeneratorComponent:
             if not isinstance(config, Config):
                 raise ValueError("GeneratorComponent: initial_speed [rad/s] is required without a full Config")
             initial_speed = operating_speed(config)
-        self.check = check_operating_point(self.machine, self._finite(initial_speed))
-        if warn and self.check.message:
-            warnings.warn(self.check.message, OperatingPointWarning, stacklevel=2)
+        self.torque_mode = self.params.supply == "converter_torque"
+        if self.torque_mode:  # the converter sets the flux: no slip / pull-out operating point to check
+            self.check = None
+            self.state[1] = self.params.converter.initial_torque
+        else:
+            self.check = check_operating_point(self.machine, self._finite(initial_speed))
+            if warn and self.check.message:
+                warnings.warn(self.check.message, OperatingPointWarning, stacklevel=2)
         self.initialise(initial_speed, t0)
 
     @staticmethod
@@ -109,13 +117,26 @@ class GeneratorComponent:
 
     def kernel_args(self) -> tuple:
         """(model, Rs [ohm], Rr [ohm], Lm [H], Lss [H], Lrr [H], p [-], U0 [V, space-vector amplitude],
-        f0 [Hz], vf [0/1], dip_start [s], dip_end [s], dip_residual [-], fstep_time [s], fstep_df [Hz]);
-        model 0.0 = full (eq. 20), 1.0 = reduced (eqs. 22-23); inactive event times are +inf."""
+        f0 [Hz], vf [0/1], dip_start [s], dip_end [s], dip_residual [-], fstep_time [s], fstep_df [Hz],
+        converter tau [s], max braking torque [N m], max power [W], efficiency [-]);
+        model 0.0 = full (eq. 20), 1.0 = reduced (eqs. 22-23), 2.0 = converter torque mode
+        (``generator.supply: converter_torque``); inactive event times are +inf."""
         return self._args
 
     def initialise(self, speed: float, t: float = 0.0) -> None:
         """Set the fluxes to the steady state at constant ``speed`` [rad/s] and the supply at ``t`` [s]."""
         generator_steady_state_kernel(self.state, float(t), self._finite(speed), *self._args)
+
+    def set_torque(self, braking_torque: float, speed: float) -> None:
+        """Converter torque mode: hold ``braking_torque`` [N m] (>= 0 generating) as the command and
+        settle the torque on it (limited at ``speed`` [rad/s]); the electromagnetic torque is its negative."""
+        if not self.torque_mode:
+            raise ValueError(f"generator.supply = {self.params.supply!r}: set_torque needs 'converter_torque'")
+        b = float(braking_torque)
+        if not math.isfinite(b):
+            raise ValueError(f"generator torque command = {b!r} N*m: must be finite")
+        self.state[1] = b
+        self.initialise(speed)
 
     def reset_flux(self) -> None:
         """Zero fluxes (a direct-on-line start from a de-energised machine)."""

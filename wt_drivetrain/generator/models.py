@@ -39,6 +39,42 @@ from .grid import next_event, supply_at
 
 FULL = 0.0
 REDUCED = 1.0
+TORQUE = 2.0   # supply = converter_torque: torque follows the command through a first-order lag
+
+#: defaults of the converter arguments appended to every kernel's argument list (no converter)
+_NO_LIMIT = 1e300
+
+
+@numba.njit(cache=True)
+def converter_torque_target(command, speed, max_torque, max_power):
+    """Braking torque [N m] the converter applies for ``command`` [N m] at ``speed`` [rad/s]:
+    clamped to [0, max_torque] and to max_power / |speed| (power limit [W])."""
+    c = min(max(command, 0.0), max_torque)
+    w = abs(speed)
+    if w * c > max_power:
+        c = max_power / w
+    return c
+
+
+@numba.njit(cache=True)
+def converter_torque_step(state, dt, speed, torque_command, tau, max_torque, max_power):
+    """Converter torque mode; ``state`` = [T (+ motoring) [N m], last valid braking command [N m], 0, 0].
+
+    Returns the torque held over [t, t+dt] (the state at t), then advances the first-order lag exactly:
+    ``T_b(t+dt) = T_b* + (T_b(t) - T_b*) exp(-dt/tau)`` (``tau = 0``: the target directly).
+    A NaN/inf command keeps the last valid one (``state[1]``).
+    """
+    if torque_command == torque_command and not math.isinf(torque_command):
+        state[1] = torque_command
+    target = converter_torque_target(state[1], speed, max_torque, max_power)
+    torque = state[0]
+    brake = -state[0]
+    if tau > 0.0:
+        brake = target + (brake - target) * math.exp(-dt / tau)
+    else:
+        brake = target
+    state[0] = -brake
+    return torque
 
 
 @numba.njit(cache=True)
@@ -130,7 +166,8 @@ def currents_eq19(ps, pr, lm, lss, lrr):
 
 @numba.njit(cache=True)
 def generator_step_kernel(state, t, dt, speed, torque_command, model, rs, rr, lm, lss, lrr, p,
-                          u0, f0, vf, dip_start, dip_end, dip_residual, fstep_time, fstep_df):
+                          u0, f0, vf, dip_start, dip_end, dip_residual, fstep_time, fstep_df,
+                          conv_tau=0.0, conv_max_torque=_NO_LIMIT, conv_max_power=_NO_LIMIT, conv_efficiency=1.0):
     """One coupling step of the induction machine; returns the torque [N m] held over [t, t+dt].
 
     ``state`` (float64[4], updated in place) = [Re psi_s, Im psi_s, Re psi_r, Im psi_r] [V s] in the
@@ -138,11 +175,14 @@ def generator_step_kernel(state, t, dt, speed, torque_command, model, rs, rr, lm
     The returned torque is eq. (21) evaluated on the flux state at ``t`` (for the reduced model with
     psi_s from eq. (23) at the supply value at ``t``); + along rotation = motoring, generating < 0.
     Then the fluxes advance exactly to ``t + dt`` (supply piecewise constant, split at events).
-    ``torque_command`` is ignored (no converter torque control in this model).
+    ``torque_command`` [N m, braking >= 0] is used only by ``model == TORQUE`` (2.0, converter torque mode,
+    :func:`converter_torque_step`; NaN = hold the last command); the flux models ignore it.
     Remaining arguments: see :meth:`GeneratorComponent.kernel_args`.
     """
     if not (speed == speed) or math.isinf(speed):
         raise ValueError("generator_step_kernel: speed is not finite (NaN/inf) [rad/s]")
+    if model == 2.0:
+        return converter_torque_step(state, dt, speed, torque_command, conv_tau, conv_max_torque, conv_max_power)
     wr = p * speed
     ur = 0j
     ps = complex(state[0], state[1])
@@ -176,13 +216,21 @@ def generator_step_kernel(state, t, dt, speed, torque_command, model, rs, rr, lm
 
 @numba.njit(cache=True)
 def generator_steady_state_kernel(state, t, speed, model, rs, rr, lm, lss, lrr, p,
-                                  u0, f0, vf, dip_start, dip_end, dip_residual, fstep_time, fstep_df):
+                                  u0, f0, vf, dip_start, dip_end, dip_residual, fstep_time, fstep_df,
+                                  conv_tau=0.0, conv_max_torque=_NO_LIMIT, conv_max_power=_NO_LIMIT,
+                                  conv_efficiency=1.0):
     """Set ``state`` to the flux equilibrium at constant ``speed`` [rad/s] and the supply at ``t``.
 
     The full and reduced models share this equilibrium (at steady state d psi_s/dt = 0 in eq. 20).
+    Converter torque mode: the torque settles on the (limited) held command ``state[1]``.
     """
     if not (speed == speed) or math.isinf(speed):
         raise ValueError("generator_steady_state_kernel: speed is not finite (NaN/inf) [rad/s]")
+    if model == 2.0:
+        state[0] = -converter_torque_target(state[1], speed, conv_max_torque, conv_max_power)
+        state[2] = 0.0
+        state[3] = 0.0
+        return
     wr = p * speed
     u, we = supply_at(t, u0, f0, vf, dip_start, dip_end, dip_residual, fstep_time, fstep_df)
     us = complex(u, 0.0)
@@ -206,13 +254,35 @@ ELECTRICAL_FIELDS = ("torque", "slip", "is_re", "is_im", "ir_re", "ir_im", "us",
 
 @numba.njit(cache=True)
 def generator_electrical_kernel(state, t, speed, model, rs, rr, lm, lss, lrr, p,
-                                u0, f0, vf, dip_start, dip_end, dip_residual, fstep_time, fstep_df):
+                                u0, f0, vf, dip_start, dip_end, dip_residual, fstep_time, fstep_df,
+                                conv_tau=0.0, conv_max_torque=_NO_LIMIT, conv_max_power=_NO_LIMIT,
+                                conv_efficiency=1.0):
     """Electrical outputs at ``t`` from the state (not on the hot path); float64[10], see ELECTRICAL_FIELDS.
 
     torque [N m] (+ motoring), slip [-] = (w_e - p Omega)/w_e, stator / rotor current space vectors
     [A] (phase peak, motor convention), stator voltage amplitude [V], w_e [rad/s], active and reactive
     power DELIVERED to the supply [W], [var] (generator convention: -(3/2) u_s conj(i_s)).
+
+    Converter torque mode (model 2.0): torque from the state; slip NaN (the converter sets the flux);
+    P = efficiency * T_brake * Omega when generating (mechanical / efficiency when motoring), Q = 0
+    (unity power factor at the grid), is_re = P / (1.5 U0) the grid-side current amplitude at U0,
+    us = U0, omega_e = p Omega; rotor current 0.
     """
+    if model == 2.0:
+        out = np.empty(10)
+        pm = -state[0] * speed
+        pe = pm * conv_efficiency if pm >= 0.0 else pm / conv_efficiency
+        out[0] = state[0]
+        out[1] = math.nan
+        out[2] = pe / (1.5 * u0)
+        out[3] = 0.0
+        out[4] = 0.0
+        out[5] = 0.0
+        out[6] = u0
+        out[7] = p * speed
+        out[8] = pe
+        out[9] = 0.0
+        return out
     wr = p * speed
     u, we = supply_at(t, u0, f0, vf, dip_start, dip_end, dip_residual, fstep_time, fstep_df)
     us = complex(u, 0.0)
@@ -238,7 +308,9 @@ def generator_electrical_kernel(state, t, speed, model, rs, rr, lm, lss, lrr, p,
 
 @numba.njit(cache=True)
 def simulate_constant_speed(state, t0, dt, n, speed, model, rs, rr, lm, lss, lrr, p,
-                            u0, f0, vf, dip_start, dip_end, dip_residual, fstep_time, fstep_df):
+                            u0, f0, vf, dip_start, dip_end, dip_residual, fstep_time, fstep_df,
+                            conv_tau=0.0, conv_max_torque=_NO_LIMIT, conv_max_power=_NO_LIMIT,
+                            conv_efficiency=1.0):
     """Run ``n`` steps at constant ``speed`` [rad/s]; returns the held torques float64[n] [N m].
 
     Torque k is held over [t0 + k dt, t0 + (k+1) dt]; ``state`` ends at t0 + n dt.
@@ -246,5 +318,6 @@ def simulate_constant_speed(state, t0, dt, n, speed, model, rs, rr, lm, lss, lrr
     out = np.empty(n)
     for k in range(n):
         out[k] = generator_step_kernel(state, t0 + k * dt, dt, speed, math.nan, model, rs, rr, lm, lss, lrr,
-                                       p, u0, f0, vf, dip_start, dip_end, dip_residual, fstep_time, fstep_df)
+                                       p, u0, f0, vf, dip_start, dip_end, dip_residual, fstep_time, fstep_df,
+                                       conv_tau, conv_max_torque, conv_max_power, conv_efficiency)
     return out

@@ -8,12 +8,15 @@ Conventions (see ``docs/generator.md``):
   of eqs. (17)-(23) is the phase peak value (amplitude-invariant transform): sqrt(2)*U/sqrt(3);
 * ``supply = grid``: the stator is on the grid (f = f_net, voltage U);
   ``supply = converter``: the stator is fed by a frequency converter at ``converter_frequency`` with
-  V/f scaling (voltage U * f / f_net, i.e. rated flux) -- the physically consistent ``generating`` preset.
+  V/f scaling (voltage U * f / f_net, i.e. rated flux) -- the physically consistent ``generating`` preset;
+* ``supply = converter_torque``: a field-oriented full-scale converter makes the electromagnetic torque follow
+  a torque command through a first-order lag with limits (``converter`` section, ``docs/control.md``).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+from .control import ConverterParams
 from .core import ConfigError, param
 
 
@@ -46,11 +49,13 @@ class GeneratorParams:
     pole_pairs: int = param("-", ge=1, le=64, doc="p, number of pole pairs")
     model: str = param(choices=("full", "reduced"), default="full",
                        doc="'full' = eq. (20) stator+rotor flux ODEs; 'reduced' = eqs. (22)-(23), stator flux algebraic")
-    supply: str = param(choices=("grid", "converter"), default="grid",
-                        doc="'grid': stator at f_net and U; 'converter': stator at converter_frequency, V/f-scaled voltage")
+    supply: str = param(choices=("grid", "converter", "converter_torque"), default="grid",
+                        doc="'grid': stator at f_net and U; 'converter': stator at converter_frequency, V/f-scaled voltage; "
+                            "'converter_torque': torque-controlled converter, torque follows the command (section converter)")
     converter_frequency: float = param("Hz", gt=0, le=1000, default=50.0,
                                        doc="stator frequency when supply = converter (voltage U*f/f_net)")
     events: GridEventParams = param(doc="voltage dip / frequency step of the supply")
+    converter: ConverterParams = param(doc="torque loop of supply = converter_torque (docs/control.md)")
 
     def _validate(self, where: str) -> None:
         prefix = f"{where}." if where else ""
