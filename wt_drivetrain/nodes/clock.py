@@ -38,6 +38,9 @@ class ClockNode(WtNode):
         self.stats.update(ticks=0, overruns=0)
         if self.mode == "lockstep":
             self.loop.add(self.topic("joint_states"), JointState, self._on_state, step_qos())
+        else:       # start pacing once the drivetrain has its first torques (it publishes joint_states)
+            self.loop.add(self.topic("joint_states"), JointState, self._on_first, latest_qos())
+        self.started = False
 
     def _tick(self, k: int) -> None:
         t_ns = k * self.dt_ns
@@ -76,13 +79,23 @@ class ClockNode(WtNode):
         self.linger([self.pub, self._diag_pub], 5.0)
         return EXIT_OK
 
+    def _on_first(self, _msg) -> None:
+        self.started = True
+
     def run_realtime(self) -> None:
-        # start when the drivetrain listens to /clock
-        self.wait_for_readers([(self.pub, 1, "drivetrain_node")])
+        # start when the drivetrain is ready: it publishes its state t_0 once both torques are in
+        self._tick(0)
+        last = time.monotonic()
+        while not self.started:
+            self.check_signal()
+            self.loop.spin_once(0.05)
+            if time.monotonic() - last > 1.0:          # keep offering t_0 until the drivetrain runs
+                self._tick(0)
+                last = time.monotonic()
         period = self.every * self.dt / self.rtf
         self.log.info(f"real time: tick every {period * 1e3:.3f} ms wall (x{self.rtf:g})")
         t0 = time.monotonic()
-        j = 0
+        j = 1
         while j * self.every <= self.final_k:
             self.check_signal()
             due = t0 + j * period

@@ -221,6 +221,9 @@ class DrivetrainNode(WtNode):
         t0 = time.monotonic()
         last_tick_wall = time.monotonic()
         ta = tg = 0.0
+        (_ka, ta), (_kg, tg) = self.latest["aero"], self.latest["generator"]
+        self._publish_state(0, self.x, ta, tg)     # tells clock_node to start pacing
+        self._published0 = True
         while self.k < n:
             self.check_signal()
             self.loop.spin_once(0.05)
@@ -245,7 +248,8 @@ class DrivetrainNode(WtNode):
                 self.k = k + 1
                 if self.k < n:
                     self._publish_speeds(self.k)
-                self._publish_state(k, self.x_prev, ta, tg)
+                if k > 0:
+                    self._publish_state(k, self.x_prev, ta, tg)
                 self.stats["steps"] = self.k
             level = 1 if self.stats["overruns"] or self.stats["stale_inputs"] else 0
             self.diagnostics(level, "running (real time)")
