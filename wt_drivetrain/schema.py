@@ -59,6 +59,13 @@ class Topic:
     msg_type: str       # 'pkg/msg/Type'
     publisher: str      # node that publishes it
     description: str
+    internal: bool = False  # coupling-internal (lockstep plumbing): not recorded by default
+
+
+#: QoS of per-step topics in lockstep: reliable, volatile, keep-last STEP_DEPTH (deeper than the
+#: recorder's flow-control window, so nothing is ever dropped); real-time mode keeps LATEST_DEPTH.
+STEP_DEPTH = 2000
+LATEST_DEPTH = 10
 
 
 TOPICS: tuple[Topic, ...] = (
@@ -76,6 +83,11 @@ TOPICS: tuple[Topic, ...] = (
     Topic("electrical", "generator/electrical", JOINT_STATE, "generator_node",
           "named values (position): slip [-], stator_current [A], active_power [W], reactive_power [var]"),
     Topic("clock", "/clock", CLOCK, "clock_node", "simulation time"),
+    Topic("speeds", "drivetrain/speeds", JOINT_STATE, "drivetrain_node",
+          "port states for aero/generator: names hub, generator; position angle [rad], velocity speed [rad/s]",
+          internal=True),
+    Topic("recorder_ack", "recorder/ack", CLOCK, "recorder_node",
+          "flow control: sim time of the last completely recorded step", internal=True),
     Topic("diagnostics", "/diagnostics", DIAGNOSTIC_ARRAY, "every node", "per-node status"),
 )
 TOPIC_BY_KEY = {t.key: t for t in TOPICS}

@@ -407,23 +407,15 @@ class Simulation:
         from ..generator.models import ELECTRICAL_FIELDS
 
         model = self.model
-        t = np.arange(n + 1) * self.dt
-        phi, phid = out_x[:, :8], out_x[:, 8:]
-        ref = self.ref_speed * self.ratios
-        angle = phi + np.outer(t, ref)
-        speed = phid + ref
-        from ..drivetrain.modal import torsional_deviation
+        from ..drivetrain.outputs import derived_outputs_series, kernel_matrices
 
-        deviation = torsional_deviation(model, phi)
-        ext = np.zeros_like(phi)
-        ext[:, 0] = out_aero[:, 0]
-        ext[:, 7] = out_gen
-        net = ext - phi @ np.asarray(model.C).T - phid @ np.asarray(model.D).T
+        t = np.arange(n + 1) * self.dt
         names = tuple(e.name for e in model.elements)
-        B = np.array([e.b for e in model.elements])          # (n_el, 8)
-        k = np.array([e.k for e in model.elements])
-        defl = phi @ B.T
-        loads = defl * k
+        ne = len(names)
+        angle, speed, net, deviation = (np.empty((n + 1, 8)) for _ in range(4))
+        defl, loads = np.empty((n + 1, ne)), np.empty((n + 1, ne))
+        derived_outputs_series(out_x, t, np.ascontiguousarray(out_aero[:, 0]), out_gen, float(self.ref_speed),
+                               *kernel_matrices(model), angle, speed, net, deviation, defl, loads)
         # electrical outputs from the stored flux states (off the hot path)
         elec_full = np.empty((n + 1, len(ELECTRICAL_FIELDS)))
         _electrical_series(out_gs, t, np.ascontiguousarray(speed[:, 7]), elec_full, self.generator.kernel_args())
