@@ -254,7 +254,9 @@ def write_rosco_inputs(config: Config, workdir: str | Path, tuning: ReferenceTun
     tparams = rosco_turbine_params(config, tuning)
     cparams = {
         "LoggingLevel": 0, "F_LPFType": 1, "VS_ControlMode": 1,  # k*omega^2 + PI transitions
-        "VS_ConstPower": 1 if c.region3 == "constant_power" else 0,
+        # constant torque above rated: ROSCO's default; its constant-power mode (VS_ConstPower 1) limit-cycles on
+        # this turbine (8 -> 14 m/s step: rotor speed 0.82-1.09 of rated, pitch 1.5-33 deg; docs/control.md)
+        "VS_ConstPower": 0,
         "PC_ControlMode": 1, "WE_Mode": 0, "PS_Mode": 0, "SS_Mode": 1, "SD_Mode": 0, "SU_Mode": 0,
         "Fl_Mode": 0, "TD_Mode": 0, "IPC_ControlMode": 0, "Y_ControlMode": 0, "PA_Mode": 0,
         "U_pc": [float(tuning.v_rated + 2.0)], "omega_pc": [c.pitch_natural_frequency],

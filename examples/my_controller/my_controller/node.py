@@ -1,0 +1,53 @@
+"""ROS 2 node of the example controller: uses ONLY the topics documented in wt_drivetrain docs/control.md.
+
+Subscribes  /wt/drivetrain/joint_states (sensor_msgs/JointState, velocity[7] = generator speed [rad/s])
+Publishes   /wt/controller/pitch_command  (sensor_msgs/JointState, name ["pitch"], position[0] [deg])
+            /wt/controller/torque_command (geometry_msgs/WrenchStamped, wrench.torque.x braking [N*m])
+Every command carries header.stamp = the stamp of the measurement it answers (the lockstep key).
+Run: ros2 run my_controller controller_node --ros-args -r __ns:=/wt
+"""
+import rclpy
+from geometry_msgs.msg import WrenchStamped
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
+from sensor_msgs.msg import JointState
+
+from .law import SimpleLaw
+
+
+class ControllerNode(Node):
+    def __init__(self):
+        super().__init__("my_controller")
+        self.declare_parameter("controller.period", 0.01)
+        self.law = SimpleLaw(period=self.get_parameter("controller.period").value)
+        self.period_ns = int(round(self.law.dt * 1e9))
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+        self.pitch_pub = self.create_publisher(JointState, "controller/pitch_command", qos)
+        self.torque_pub = self.create_publisher(WrenchStamped, "controller/torque_command", qos)
+        self.create_subscription(JointState, "drivetrain/joint_states", self.on_state, qos)
+
+    def on_state(self, msg):
+        stamp = msg.header.stamp
+        t_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+        if t_ns % self.period_ns:          # answer only the control instants (every N physics steps)
+            return
+        pitch, torque = self.law.step(msg.velocity[7])
+        p = JointState()
+        p.header.stamp = stamp
+        p.name = ["pitch"]
+        p.position = [pitch]
+        self.pitch_pub.publish(p)
+        w = WrenchStamped()
+        w.header.stamp = stamp
+        w.wrench.torque.x = torque
+        self.torque_pub.publish(w)
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = ControllerNode()
+    try:
+        rclpy.spin(node)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
