@@ -37,6 +37,9 @@ from scipy.optimize import brentq
 from ..params import Config, ConfigError
 
 RPM = 2.0 * math.pi / 60.0
+#: ROSCO's generator-speed low-pass corner [rad/s] (1 Hz).  The reference controller's 0.25 Hz
+#: (controller.speed_filter_corner) makes ROSCO's PI (tuned without the filter) limit-cycle on this turbine.
+ROSCO_LPF_CORNER = 2.0 * math.pi * 1.0
 
 
 def rigid_body_inertia(config: Config) -> float:
@@ -230,8 +233,9 @@ def rosco_turbine_params(config: Config, tuning: ReferenceTuning) -> dict:
         "max_pitch_rate": math.radians(config.pitch_actuator.rate_limit),
         "max_torque_rate": c.max_torque_rate,
         "rated_power": c.rated_power,
-        # no blade flexibility in this model: sets ROSCO's speed low-pass corner = this / 4 [rad/s]
-        "bld_edgewise_freq": 4.0 * 2.0 * math.pi * c.speed_filter_corner,
+        # no blade flexibility in this model; ROSCO derives its speed low-pass corner from it (this / 4):
+        # 1 Hz (ROSCO_LPF_CORNER), below the 1.83 Hz drivetrain mode (docs/control.md)
+        "bld_edgewise_freq": 4.0 * ROSCO_LPF_CORNER,
         "bld_flapwise_freq": 0.0,
         "TSR_operational": tuning.tsr_opt,
     }
@@ -263,7 +267,7 @@ def write_rosco_inputs(config: Config, workdir: str | Path, tuning: ReferenceTun
         "zeta_pc": [c.pitch_damping], "omega_vs": 0.2, "zeta_vs": 0.7,
         "min_pitch": math.radians(c.min_pitch), "max_pitch": math.radians(c.max_pitch),
         "max_torque_factor": config.generator.converter.max_torque / tuning.rated_torque,
-        "filter_params": {"f_lpf_cornerfreq": 2.0 * math.pi * c.speed_filter_corner},
+        "filter_params": {"f_lpf_cornerfreq": ROSCO_LPF_CORNER},
     }
     doc = {"path_params": {"FAST_InputFile": "none.fst", "FAST_directory": ".",
                            "rotor_performance_filename": "Cp_Ct_Cq.txt"},
