@@ -5,6 +5,7 @@
 # install tree in install/ so that `ros2 run wt_drivetrain <exe>` finds lib/wt_drivetrain/<exe>.
 # Re-running is fast: the stamp is only remade when setup.py, setup.cfg or package.xml change.
 SHELL := /bin/bash
+.SHELLFLAGS := -eo pipefail -c
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 BIN := $(CURDIR)/$(VENV)/bin
@@ -26,9 +27,12 @@ bootstrap: $(STAMP)
 
 $(STAMP): setup.py setup.cfg package.xml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --disable-pip-version-check -q -e '.[ros,dev]'
-	$(BIN)/colcon --log-base log build --merge-install --symlink-install --paths . \
-	    --build-base build --install-base install >/dev/null
+	$(BIN)/python -m pip install --disable-pip-version-check -q -e '.[ros,dev]' 2>&1 \
+	    | { grep -v '^WARNING: Location' || true; }
+	env -u AMENT_PREFIX_PATH $(BIN)/colcon --log-base log build --merge-install --symlink-install \
+	    --paths . --build-base build --install-base install >/dev/null
+	@echo "compiling the numba kernels (cached for later runs)"
+	$(BIN)/python -c "from wt_drivetrain.coupling.solver import warm_up; warm_up()"
 	@touch $@
 
 WT := $(BIN)/wt-drivetrain

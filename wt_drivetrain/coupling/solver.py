@@ -302,6 +302,26 @@ class Simulation:
             self.generator.reset_flux()
             self.initial_note += "; generator connected at t = 0 with zero flux (direct-on-line)"
 
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """Call every per-step kernel once on scratch copies, so numba compiles (or loads from its
+        cache) now and not inside the first step: a node that builds a Simulation is then ready to
+        answer at full speed before it joins the lockstep."""
+        from ..drivetrain.outputs import derived_outputs_kernel, kernel_matrices
+
+        dt = self.dt
+        x, g = self.drivetrain.state.copy(), self.generator.state.copy()
+        Ad, b_aero, b_gen = self.drivetrain.matrices(dt)
+        ta = aero_step_kernel(0.0, x[8], x[0], self.pitch, *self.aero.kernel_args())[0]
+        tg = generator_step_kernel(g, 0.0, dt, x[15], math.nan, *self.generator.kernel_args())
+        generator_electrical_kernel(g, 0.0, x[15], *self.generator.kernel_args())
+        drivetrain_step_kernel(x, Ad, b_aero, b_gen, ta, tg)
+        mats = kernel_matrices(self.model)
+        ne = mats[2].shape[0]
+        derived_outputs_kernel(x, 0.0, ta, tg, float(self.ref_speed), *mats, np.empty(8), np.empty(8), np.empty(8),
+                               np.empty(8), np.empty(ne), np.empty(ne))
+
     @staticmethod
     def _speed_ratios(config: Config) -> np.ndarray:
         from ..drivetrain.model import speed_ratios
@@ -449,6 +469,21 @@ def _chunks(n: int, progress: bool):
         out.append((m, bar))
         left -= m
     return out
+
+
+def warm_up(config_paths=None) -> None:
+    """Compile (and cache on disk) every numba kernel of the coupled run: used by ``make bootstrap``
+    so that the first simulation, test or node start does not pay the JIT compilation."""
+    from pathlib import Path
+
+    from ..params import load_config
+
+    here = Path(__file__).resolve().parents[2] / "config"
+    paths = config_paths or [here / "paper.yaml", here / "generating.yaml"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for model in ("kinematic", "paper"):
+            Simulation(load_config(paths, {"drivetrain.model": model}), 0.01).run()
 
 
 def simulate(config: Config, duration: float | None = None, **kw) -> SimulationResult:
