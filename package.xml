@@ -20,6 +20,8 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
+  <!-- also from PyPI (no rosdep keys): mcap, mcap-ros2-support, rosbags, rainflow -->
 
   <test_depend>python3-pytest</test_depend>
 

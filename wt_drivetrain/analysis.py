@@ -232,6 +232,7 @@ def excitation_frequencies(rotor_speed_hz: float, n_blades: int, grid_hz: float 
         if slip is not None:
             ref["s f_grid"] = abs(slip) * grid_hz
             ref["2 s f_grid"] = 2 * abs(slip) * grid_hz
+            ref["(1-s) f_grid"] = abs(1 - slip) * grid_hz
     return ref
 
 

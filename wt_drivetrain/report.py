@@ -92,6 +92,43 @@ def plot_loads(run: RunData, path: str | Path) -> Path:
     return Path(path)
 
 
+def findings(run: RunData, config, summary: dict, skip_s: float = 0.0) -> list[str]:
+    """Statements comparing this run with the paper's conclusions (section VI)."""
+    from .analysis import amplitude_spectrum, label_peaks, spectral_peaks
+
+    out = []
+    peaks = summary.get("spectral_peaks", {})
+    dom = [f"{d} {p[0]['frequency_hz']:.2f} Hz{' (' + p[0]['label'] + ')' if p[0]['label'] else ''}"
+           for d, p in peaks.items() if p]
+    if dom:
+        out.append("Dominant spectral peak of each body's rotational angle: " + "; ".join(dom) + ".")
+    refs = summary.get("reference_frequencies_hz", {})
+    modes = sorted((v, k) for k, v in refs.items() if k.startswith("mode"))
+    if modes:
+        hub_hz = refs.get("1P", float("nan"))
+        out.append(
+            f"Lowest natural frequencies of this model: {', '.join(f'{f:.2f} Hz ({k})' for f, k in modes[:3])}; "
+            f"rotor excitation 1P = {hub_hz:.2f} Hz, {config.rotor.n_blades}P = {refs.get(f'{config.rotor.n_blades}P', 0):.2f} Hz. "
+            "The paper: 'only the natural frequency 2.51 Hz is in the frequency range of external disturbances and "
+            "for this reason the top amplitudes have this frequency' (paper variant: its 2.51 Hz mode; the "
+            "kinematic variant's counterpart is the first elastic mode, the generator against the rotor). The "
+            "paper's 'this frequency is the rotational speed of hub' can only refer to its 0.27 Hz mode, which "
+            "lies near 1P = 0.30 Hz at 18 rpm.")
+    if run.generator_torque is not None and len(run.t) > 64:
+        keep = run.t >= run.t[0] + skip_s
+        f, a = amplitude_spectrum(run.generator_torque[keep], 1.0 / run.dt)
+        gp = label_peaks(spectral_peaks(f, a, n=4, fmin=5.0), refs, 3 * (f[1] - f[0]))
+        lines = ", ".join(f"{p.frequency_hz:.1f} Hz{' (' + p.label + ')' if p.label else ''}" for p in gp)
+        out.append(
+            "Generator-torque lines above 5 Hz in this run: " + (lines or "none above the noise") + ". The paper quotes "
+            "16.8, 41.6 and 58.4 Hz; at its operating point (slip 0.584 on 50 Hz) eqs. (20)-(21) give the supply "
+            "frequency 50 Hz, the slip frequency s·f = 29.2 Hz and the rotor frequency (1-s)·f = 20.8 Hz; the "
+            "paper's values are, within its rounding, twice these (2 s f = 58.4, 2 (1-s) f = 41.6 and their "
+            "difference 16.8 Hz) — see docs/generator.md. With the paper's reduced model (eq. 22) and a steady "
+            "start these lines are absent; `simulation.generator_start: zero_flux` with the full model shows them.")
+    return out
+
+
 def _img(path: Path) -> str:
     data = base64.b64encode(Path(path).read_bytes()).decode()
     return f'<img alt="{html.escape(path.name)}" src="data:image/png;base64,{data}" style="max-width:100%">'

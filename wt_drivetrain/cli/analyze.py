@@ -48,9 +48,10 @@ def run(args) -> int:
         if args.report:
             if config is None:
                 raise UsageError("--report needs --config (the run's parameter files): this bag embeds none")
-            from ..report import write_report
+            from ..report import findings, write_report
 
-            summary["report"] = str(write_report(data, config, summary, out))
+            summary["findings"] = findings(data, config, summary, args.skip)
+            summary["report"] = str(write_report(data, config, summary, out, findings=summary["findings"]))
     if args.json:
         print_json(summary)
     else:
