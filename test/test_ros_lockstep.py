@@ -87,6 +87,12 @@ def test_lockstep_equals_in_process_solver(recorded, solver_result):
     assert np.array_equal(speed, r.speed), "state speeds are bitwise equal to the in-process solver"
     assert np.array_equal(angle, r.angle)
     assert np.array_equal(lss, r.load("lss"))
+    # every published output comes from the solver's own kernel (derived_outputs_kernel): bitwise
+    assert np.array_equal(np.array([m.effort for _, m in js]), r.net_torque), "effort = J*acc bitwise"
+    tor = data[schema.topic_name("torsion")][1]
+    assert np.array_equal(np.array([m.position for _, m in tor]), r.deviation)
+    assert np.array_equal(np.array([m.position for _, m in loads]), r.deflections)
+    assert np.array_equal(np.array([m.effort for _, m in loads]), r.loads)
     aero = np.array([m.wrench.torque.x for _, m in data[schema.topic_name("aero_wrench")][1]])
     gt = np.array([m.wrench.torque.x for _, m in data[schema.topic_name("generator_wrench")][1]])
     assert np.array_equal(aero, r.aero_torque[:-1]) and np.array_equal(gt, r.generator_torque[:-1])

@@ -124,13 +124,22 @@ class BagWriter:
 
 
 class CdrTemplate:
-    """Fast CDR encoding of many messages of one fixed layout (same strings, same array lengths).
+    """Fast CDR encoding of messages of one fixed layout (same strings, same array lengths).
 
     The library encoder (``mcap_ros2``) encodes one example whose numeric leaves are replaced by
-    unique sentinels; the byte offset of every leaf is then located in that encoding, and
-    :meth:`render` writes a whole table of values into copies of the example bytes with numpy.  The
-    layout (alignment, lengths, strings) therefore always comes from the library; only fixed-size
-    numbers are patched.  Raises ``ValueError`` if a sentinel is not found exactly once.
+    unique sentinels; the byte offset of every leaf is then located in that encoding.  The layout
+    (alignment, lengths, strings, zero padding) therefore always comes from the library; only
+    fixed-size numbers are patched.  Raises ``ValueError`` if a sentinel is not found exactly once.
+
+    Two uses of the same offsets:
+
+    * bulk (the in-process solver's MCAP, analysis): :meth:`render` writes a whole table of values
+      into copies of the example bytes, :meth:`parse` reads such a table back;
+    * one message patched in place (the nodes' raw publish): :meth:`view` is a numpy float64 view of
+      a float field or a whole float array (``'position'``, ``'wrench.torque.x'``) into the template's
+      own buffer, :meth:`stamp` sets the header stamp, :meth:`data` is the CDR bytes to publish.  The
+      buffer is placed so that the float64 fields are 8-byte aligned in memory (numba kernels can
+      write into the views directly).
     """
 
     def __init__(self, msg_type: str, example: dict):
@@ -175,6 +184,58 @@ class CdrTemplate:
                 raise ValueError(f"{msg_type}: cannot locate a field in the CDR layout")
             self.offsets.append(at)
         self.base = bytes(enc(example))
+        self.msg_type = msg_type
+        self._index = {path: j for j, path in enumerate(self.paths)}
+        # single-message buffer: base bytes at an address = 4 (mod 8), so that the body's 8-aligned
+        # doubles (CDR offsets 4 + 8 m) are aligned in memory
+        L = len(self.base)
+        raw = np.zeros(L + 16, dtype=np.uint8)
+        shift = (4 - raw.ctypes.data) % 8
+        self.buf = raw[shift:shift + L]
+        self.buf[:] = np.frombuffer(self.base, dtype=np.uint8)
+        self._views: dict = {}
+        self._stamp = None
+        for j, path in enumerate(self.paths):
+            if path[-1] == "sec" and path[:-1] + ("nanosec",) in self._index:
+                off_s, off_ns = self.offsets[j], self.offsets[self._index[path[:-1] + ("nanosec",)]]
+                self._stamp = (np.frombuffer(self.buf.data, dtype="<i4", count=1, offset=off_s),
+                               np.frombuffer(self.buf.data, dtype="<u4", count=1, offset=off_ns))
+                break
+
+    # single message, patched in place ----------------------------------------------------------
+    def view(self, field: str | tuple) -> np.ndarray:
+        """Writable float64 view into :attr:`buf` of one float field or a whole float array.
+
+        ``field``: dotted path (``'wrench.torque.x'``, ``'position'``) or a tuple of keys; an array's
+        length is the example's.  Raises ``KeyError`` for a field that is not a float (array) leaf.
+        """
+        key = tuple(field.split(".")) if isinstance(field, str) else tuple(field)
+        v = self._views.get(key)
+        if v is not None:
+            return v
+        if key in self._index:
+            cols = [self._index[key]]
+        else:
+            cols = [j for j, p in enumerate(self.paths) if p[:-1] == key and isinstance(p[-1], int)]
+        if not cols or any(self.kinds[j] != "d" for j in cols):
+            raise KeyError(f"{self.msg_type}: {'.'.join(map(str, key))} is not a float field or array "
+                           f"of the template")
+        offs = [self.offsets[j] for j in cols]
+        if offs != list(range(offs[0], offs[0] + 8 * len(offs), 8)):
+            raise KeyError(f"{self.msg_type}: {'.'.join(map(str, key))} is not contiguous in the CDR layout")
+        v = np.frombuffer(self.buf.data, dtype="<f8", count=len(offs), offset=offs[0])
+        self._views[key] = v
+        return v
+
+    def stamp(self, t_ns: int) -> None:
+        """Set the message's stamp (``header.stamp`` or ``clock``) to integer nanoseconds ``t_ns``."""
+        if self._stamp is None:
+            raise KeyError(f"{self.msg_type}: the template has no stamp (sec, nanosec)")
+        self._stamp[0][0], self._stamp[1][0] = divmod(int(t_ns), 1_000_000_000)
+
+    def data(self) -> bytes:
+        """The current single message as CDR bytes (for a raw publish / :meth:`BagWriter.write_raw`)."""
+        return self.buf.tobytes()
 
     def render(self, values: np.ndarray) -> list[bytes]:
         """CDR bytes for each row of ``values`` (n, len(paths)), columns in :attr:`paths` order."""

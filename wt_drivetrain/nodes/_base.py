@@ -29,17 +29,7 @@ from typing import Any, Callable, Sequence
 from ..params import Config, ConfigError, config_from_ros_parameters
 from .. import schema
 
-# Coupling-internal topics (not in schema.TOPICS, not recorded by default); relative to the namespace.
-#: recorder -> drivetrain flow control: rosgraph_msgs/Clock = sim time of the last complete step recorded
-ACK_TOPIC = "recorder/ack"
-#: drivetrain -> aero, generator: the port states they need (sensor_msgs/JointState, names 'hub',
-#: 'generator': position = angle [rad], velocity = speed [rad/s]), published first on the critical path
-SPEEDS_TOPIC = "drivetrain/speeds"
-INTERNAL_TOPICS = {"ack": ACK_TOPIC, "speeds": SPEEDS_TOPIC}
-
-#: Per-step topics in lockstep: the publisher's writer keeps this many samples (must exceed the
-#: recorder window); the readers too.
-STEP_DEPTH = 2000
+# Topic names (incl. the coupling-internal ``speeds`` and ``recorder_ack``) and QoS depths: :mod:`..schema`.
 
 EXIT_OK, EXIT_ERROR, EXIT_CONFIG = 0, 1, 2
 
@@ -47,7 +37,7 @@ EXIT_OK, EXIT_ERROR, EXIT_CONFIG = 0, 1, 2
 def step_qos():
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STEP_DEPTH,
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=schema.STEP_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 
@@ -55,7 +45,7 @@ def latest_qos():
     """Real-time mode: only the newest sample matters."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=schema.LATEST_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 
@@ -223,9 +213,7 @@ class WtNode:
         return default
 
     def topic(self, key: str) -> str:
-        if key in INTERNAL_TOPICS:
-            ns = "/" + self.namespace.strip("/") if self.namespace.strip("/") else ""
-            return f"{ns}/{INTERNAL_TOPICS[key]}"
+        """Absolute name of topic ``key`` of :data:`..schema.TOPICS` under this node's namespace."""
         return schema.topic_name(key, self.namespace)
 
     def _on_signal(self, signum, _frame) -> None:
@@ -250,10 +238,19 @@ class WtNode:
         s.sec, s.nanosec = divmod(t_ns, 1_000_000_000)
 
     def wait_for_readers(self, pubs: list[tuple[Any, int, str]]) -> None:
-        """Block (logging what is missing) until each publisher has matched ``n`` readers."""
+        """Block (logging what is missing) until each publisher has matched ``n`` readers and the
+        nodes named in ``who`` (comma-separated) are among them."""
         last_log = -1e9
+
+        def short(p, n, who) -> bool:
+            if p.get_subscription_count() < n:
+                return True
+            # the count alone is not enough when an optional reader (e.g. a recorder) matched first
+            names = {i.node_name for i in self.node.get_subscriptions_info_by_topic(p.topic_name)}
+            return any(w.strip() not in names for w in who.split(",") if w.strip())
+
         while True:
-            missing = [(p, n, who) for p, n, who in pubs if p.get_subscription_count() < n]
+            missing = [(p, n, who) for p, n, who in pubs if short(p, n, who)]
             if not missing:
                 return
             self.check_signal()
@@ -373,67 +370,6 @@ def main_for(cls: type[WtNode], argv: list[str] | None = None) -> int:
 def env_summary() -> str:
     return (f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '')} "
             f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '')}")
-
-
-class CdrTemplate:
-    """A message serialised once; per step only its numbers are patched in place.
-
-    ``body`` is the message as a dict (the :mod:`wt_drivetrain.schema` builders), encoded with the same
-    ``mcap_ros2`` CDR encoder the in-process solver's bags use (exact length, zero padding, so the bytes
-    are deterministic).  ``paths`` name float fields (``'wrench.torque.x'``) or float arrays
-    (``'position'``, length fixed by ``body``); :attr:`views` maps each to a numpy float64 view into the
-    buffer.  The header stamp (every message of ours starts with one) is at bytes 4..12.  Publishing
-    ``bytes(self.buf)`` is a raw publish: no Python-to-C message conversion per step.
-    """
-
-    def __init__(self, msg_type: str, body: dict, paths: Sequence[str]):
-        import copy
-        import struct
-
-        import numpy as np
-        from mcap_ros2._dynamic import serialize_dynamic
-
-        body = copy.deepcopy(body)
-        enc = serialize_dynamic(msg_type, schema.message_definition(msg_type))[msg_type]
-        sizes = {}
-        bases = []
-        for i, path in enumerate(paths):
-            obj, attr = _resolve(body, path)
-            cur = obj[attr]
-            n = len(cur) if isinstance(cur, (list, tuple)) else 0
-            sizes[path] = n
-            base = float.fromhex("0x1.3579bdf02468ap-900") * (1 + 0.0625 * i)
-            bases.append(base)
-            obj[attr] = [base * (1 + 1e-6 * j) for j in range(n)] if n else base
-        self.buf = bytearray(enc(body))
-        if self.buf[1] != 1:
-            raise RuntimeError("CdrTemplate: expected little-endian CDR (XCDR1) encapsulation")
-        self.views = {}
-        for path, base in zip(paths, bases):
-            off = bytes(self.buf).find(struct.pack("<d", base))
-            if off < 0 or off % 8 != 4:
-                raise RuntimeError(f"CdrTemplate: cannot locate {path}")
-            v = np.frombuffer(self.buf, dtype="<f8", count=max(1, sizes[path]), offset=off)
-            v[:] = 0.0
-            self.views[path] = v
-        self._sec = np.frombuffer(self.buf, dtype="<i4", count=1, offset=4)
-        self._nsec = np.frombuffer(self.buf, dtype="<u4", count=1, offset=8)
-
-    def stamp(self, t_ns: int) -> None:
-        s, ns = divmod(t_ns, 1_000_000_000)
-        self._sec[0] = s
-        self._nsec[0] = ns
-
-    def data(self) -> bytes:
-        return bytes(self.buf)
-
-
-def _resolve(body: dict, path: str):
-    *parents, attr = path.split(".")
-    obj = body
-    for p in parents:
-        obj = obj[p]
-    return obj, attr
 
 
 def parse_wrench_torque_x(data: bytes) -> tuple[int, float] | None:

@@ -14,7 +14,8 @@ import sys
 
 from .. import schema
 from ..coupling.contract import AeroInput
-from ._base import CdrTemplate, Stop, main_for
+from ..bags import CdrTemplate
+from ._base import Stop, main_for
 from ._responder import ResponderNode
 
 
@@ -26,10 +27,10 @@ class AeroNode(ResponderNode):
         self.component = self.sim.aero
         self.pitch = self.sim.pitch
         # pre-serialised messages patched in place (raw publish)
-        self.c_wrench = CdrTemplate(schema.WRENCH_STAMPED, schema.wrench_stamped(0, 0.0, 0.0), ("wrench.torque.x", "wrench.force.x"))
-        self.v_torque, self.v_thrust = self.c_wrench.views["wrench.torque.x"], self.c_wrench.views["wrench.force.x"]
-        self.c_wind = CdrTemplate(schema.VECTOR3_STAMPED, schema.vector3_stamped(0, 0.0), ("vector.x",))
-        self.v_wind = self.c_wind.views["vector.x"]
+        self.c_wrench = CdrTemplate(schema.WRENCH_STAMPED, schema.wrench_stamped(0, 0.0, 0.0))
+        self.v_torque, self.v_thrust = self.c_wrench.view("wrench.torque.x"), self.c_wrench.view("wrench.force.x")
+        self.c_wind = CdrTemplate(schema.VECTOR3_STAMPED, schema.vector3_stamped(0, 0.0))
+        self.v_wind = self.c_wind.view("vector.x")
 
     def answer(self, k, t_ns, velocity, position) -> None:
         out = self.component.step(self.t_of(k), self.dt, AeroInput(rotor_speed=velocity[0],

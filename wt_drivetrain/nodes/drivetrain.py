@@ -21,7 +21,9 @@ import numpy as np
 
 from .. import schema
 from ..coupling.contract import DrivetrainInput
-from ._base import EXIT_OK, CdrTemplate, Stop, WtNode, latest_qos, main_for, parse_wrench_torque_x, step_qos
+from ..bags import CdrTemplate
+from ..drivetrain.outputs import derived_outputs_kernel, kernel_matrices
+from ._base import EXIT_OK, Stop, WtNode, latest_qos, main_for, parse_wrench_torque_x, step_qos
 
 
 def _jointstate(names, n: int, fields):
@@ -50,30 +52,25 @@ class DrivetrainNode(WtNode):
         model = self.sim.model
         self.x = self.dtc.state                     # advanced in place by the component
         self.x_prev = np.empty_like(self.x)
-        self.ref = self.sim.ref_speed * self.sim.ratios
         self.s_hub, self.s_gen = float(self.sim.ratios[0]), float(self.sim.ratios[-1])
-        self.C_T = np.ascontiguousarray(np.asarray(model.C).T)
-        self.D_T = np.ascontiguousarray(np.asarray(model.D).T)
-        self.B_T = np.ascontiguousarray(np.array([e.b for e in model.elements]).T)
-        self.k_el = np.array([e.k for e in model.elements])
-        self.sr = np.asarray(model.speed_ratios)
-        self.ext = np.zeros((1, 8))
+        self.ref_speed = float(self.sim.ref_speed)
+        # the in-process solver's output kernel and matrices (derived_outputs_series): bitwise the same
+        self.kmat = kernel_matrices(model)
         names = tuple(DOF_NAMES)
         el_names = tuple(e.name for e in model.elements)
         qos = step_qos() if self.mode == "lockstep" else latest_qos()
         self.qos = qos
         # pre-serialised messages; numpy views write straight into their CDR buffers (raw publish)
-        self.c_speeds = CdrTemplate(schema.JOINT_STATE, _jointstate(("hub", "generator"), 2, ("position", "velocity")),
-                                    ("position", "velocity"))
-        self.v_sp_pos, self.v_sp_vel = self.c_speeds.views["position"], self.c_speeds.views["velocity"]
-        self.c_js = CdrTemplate(schema.JOINT_STATE, _jointstate(names, 8, ("position", "velocity", "effort")),
-                                ("position", "velocity", "effort"))
-        self.v_js_pos, self.v_js_vel, self.v_js_eff = (self.c_js.views[f] for f in ("position", "velocity", "effort"))
-        self.c_tor = CdrTemplate(schema.JOINT_STATE, _jointstate(names, 8, ("position",)), ("position",))
-        self.v_tor = self.c_tor.views["position"]
+        self.c_speeds = CdrTemplate(schema.JOINT_STATE, _jointstate(("hub", "generator"), 2, ("position", "velocity")))
+        self.v_sp_pos, self.v_sp_vel = self.c_speeds.view("position"), self.c_speeds.view("velocity")
+        self.c_js = CdrTemplate(schema.JOINT_STATE, _jointstate(names, 8, ("position", "velocity", "effort")))
+        self.c_tor = CdrTemplate(schema.JOINT_STATE, _jointstate(names, 8, ("position",)))
         ne = len(el_names)
-        self.c_loads = CdrTemplate(schema.JOINT_STATE, _jointstate(el_names, ne, ("position", "effort")), ("position", "effort"))
-        self.v_ld_pos, self.v_ld_eff = self.c_loads.views["position"], self.c_loads.views["effort"]
+        self.c_loads = CdrTemplate(schema.JOINT_STATE, _jointstate(el_names, ne, ("position", "effort")))
+        #: kernel output arguments: angle, speed, net torque, deviation, deflection, load
+        self.out_views = (self.c_js.view("position"), self.c_js.view("velocity"), self.c_js.view("effort"),
+                          self.c_tor.view("position"), self.c_loads.view("position"), self.c_loads.view("effort"))
+        derived_outputs_kernel(self.x, 0.0, 0.0, 0.0, self.ref_speed, *self.kmat, *self.out_views)  # load/compile now
         self.p_speeds = self.node.create_publisher(JointState, self.topic("speeds"), qos)
         self.p_js = self.node.create_publisher(JointState, self.topic("joint_states"), qos)
         self.p_tor = self.node.create_publisher(JointState, self.topic("torsion"), qos)
@@ -85,7 +82,7 @@ class DrivetrainNode(WtNode):
                       raw=True)
         self.ack_k = 0
         if self.record and self.mode == "lockstep":
-            self.loop.add(self.topic("ack"), Clock, self._on_ack, step_qos())
+            self.loop.add(self.topic("recorder_ack"), Clock, self._on_ack, step_qos())
         self.tick_k = -1
         if self.mode == "realtime":
             self.loop.add("/clock", Clock, self._on_clock, latest_qos())
@@ -132,21 +129,14 @@ class DrivetrainNode(WtNode):
         self.p_speeds.publish(self.c_speeds.data())
 
     def _publish_state(self, k: int, x: np.ndarray, ta: float, tg: float) -> None:
-        """joint_states / torsion / loads of state ``x`` at t_k with the torques held over step k."""
+        """joint_states / torsion / loads of state ``x`` at t_k with the torques held over step k,
+        computed by the solver's :func:`derived_outputs_kernel` straight into the CDR buffers."""
         t = self.t_of(k)
-        phi, phid = x[None, :8], x[None, 8:]
-        self.ext[0, 0] = ta
-        self.ext[0, 7] = tg
-        self.v_js_pos[:] = phi[0] + t * self.ref
-        self.v_js_vel[:] = phid[0] + self.ref
-        self.v_js_eff[:] = (self.ext - phi @ self.C_T - phid @ self.D_T)[0]
-        self.v_tor[:] = (phi - phi[..., :1] * self.sr)[0]
-        defl = (phi @ self.B_T)[0]
-        self.v_ld_pos[:] = defl
-        self.v_ld_eff[:] = defl * self.k_el
-        for v in (self.v_js_pos, self.v_js_vel, self.v_js_eff, self.v_tor, self.v_ld_pos, self.v_ld_eff):
-            if not np.isfinite(v).all():
-                raise Stop(1, f"non-finite drive-train output at t={t:.6f} s; refusing to publish it")
+        views = self.out_views
+        derived_outputs_kernel(x, t, ta, tg, self.ref_speed, *self.kmat, *views)
+        if not math.isfinite(views[0].sum() + views[1].sum() + views[2].sum() + views[3].sum()
+                             + views[4].sum() + views[5].sum()):
+            raise Stop(1, f"non-finite drive-train output at t={t:.6f} s; refusing to publish it")
         t_ns = k * self.dt_ns
         for c, p in ((self.c_js, self.p_js), (self.c_tor, self.p_tor), (self.c_loads, self.p_loads)):
             c.stamp(t_ns)
@@ -198,7 +188,7 @@ class DrivetrainNode(WtNode):
             if k + 1 < n:
                 if self.record and k + 1 - self.ack_k > self.window:
                     self.stats["window_waits"] += 1
-                    self._wait(lambda: f"recorder acknowledgement on {self.topic('ack')} (recorder_node)",
+                    self._wait(lambda: f"recorder acknowledgement on {self.topic('recorder_ack')} (recorder_node)",
                                lambda: k + 1 - self.ack_k <= self.window, k + 1)
                 self._publish_speeds(k + 1)
             self._publish_state(k, self.x_prev, ta, tg)

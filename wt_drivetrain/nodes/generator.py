@@ -14,7 +14,8 @@ import sys
 
 from .. import schema
 from ..coupling.contract import GeneratorInput
-from ._base import CdrTemplate, Stop, main_for
+from ..bags import CdrTemplate
+from ._base import Stop, main_for
 from ._responder import ResponderNode
 
 
@@ -25,11 +26,11 @@ class GeneratorNode(ResponderNode):
     def setup(self) -> None:
         self.component = self.sim.generator
         # pre-serialised messages patched in place (raw publish)
-        self.c_wrench = CdrTemplate(schema.WRENCH_STAMPED, schema.wrench_stamped(0, 0.0, 0.0), ("wrench.torque.x",))
-        self.v_torque = self.c_wrench.views["wrench.torque.x"]
+        self.c_wrench = CdrTemplate(schema.WRENCH_STAMPED, schema.wrench_stamped(0, 0.0, 0.0))
+        self.v_torque = self.c_wrench.view("wrench.torque.x")
         names = schema.ELECTRICAL_NAMES
-        self.c_elec = CdrTemplate(schema.JOINT_STATE, schema.joint_state(0, names, [0.0] * len(names)), ("position",))
-        self.elec = self.c_elec.views["position"]
+        self.c_elec = CdrTemplate(schema.JOINT_STATE, schema.joint_state(0, names, [0.0] * len(names)))
+        self.elec = self.c_elec.view("position")
 
     def answer(self, k, t_ns, velocity, position) -> None:
         out = self.component.step(self.t_of(k), self.dt, GeneratorInput(speed=velocity[1]))

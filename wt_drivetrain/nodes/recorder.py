@@ -69,7 +69,10 @@ class RecorderNode(WtNode):
         for key in schema.TOPIC_BY_KEY:
             t = schema.TOPIC_BY_KEY[key]
             name = self.topic(key)
-            if self.patterns and not any(p.search(name) for p in self.patterns):
+            if self.patterns:
+                if not any(p.search(name) for p in self.patterns):
+                    continue
+            elif t.internal:            # coupling plumbing (speeds, ack): only if asked for by `topics`
                 continue
             self._subscribe(name, t.msg_type)
             if key in DRIVETRAIN_KEYS:
@@ -81,7 +84,7 @@ class RecorderNode(WtNode):
         self.dt_topics = [self.topic(k) for k in DRIVETRAIN_KEYS if self.topic(k) in self.final]
         self.rs_topics = [self.topic(k) for k in RESPONDER_KEYS if self.topic(k) in self.final]
         self.clock_topic = "/clock" if "/clock" in self.final else None
-        self.ack_pub = self.node.create_publisher(Clock, self.topic("ack"), step_qos())
+        self.ack_pub = self.node.create_publisher(Clock, self.topic("recorder_ack"), step_qos())
         self.ack_msg = Clock()
         self.acked = 0
         self._scan_last = 0.0
