@@ -11,6 +11,11 @@ VENV := .venv
 BIN := $(CURDIR)/$(VENV)/bin
 STAMP := $(VENV)/.bootstrapped
 OUT ?= out
+# NREL ROSCO from PyPI declares WISDEM (OpenMDAO, ORBIT, ...) as a dependency although the controller
+# and its tuning toolbox need only wisdem.inputs: these four are installed without their declared
+# dependencies, the few they really use come from the [rosco] extra (setup.py). WITH_ROSCO=0 skips it.
+WITH_ROSCO ?= 1
+ROSCO_NODEPS := rosco==2.10.6 openfast_io==5.0.0 windIO==2.1.1 wisdem==4.2.9
 
 # Every ROS process started from here stays on loopback, on a domain of its own.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
@@ -29,6 +34,13 @@ $(STAMP): setup.py setup.cfg package.xml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --disable-pip-version-check -q -e '.[ros,dev]' 2>&1 \
 	    | { grep -v '^WARNING: Location' || true; }
+ifeq ($(WITH_ROSCO),1)
+	@echo "installing NREL ROSCO (controller library + tuning toolbox, without WISDEM's optimisation stack)"
+	$(BIN)/python -m pip install --disable-pip-version-check -q --no-deps $(ROSCO_NODEPS) 2>&1 \
+	    | { grep -v '^WARNING: Location' || true; }
+	$(BIN)/python -m pip install --disable-pip-version-check -q -e '.[rosco]' 2>&1 \
+	    | { grep -v '^WARNING: Location' || true; }
+endif
 	env -u AMENT_PREFIX_PATH $(BIN)/colcon --log-base log build --merge-install --symlink-install \
 	    --paths . --build-base build --install-base install >/dev/null
 	@echo "compiling the numba kernels (cached for later runs)"
