@@ -5,6 +5,7 @@ process runs on loopback with its own ROS_DOMAIN_ID.
 """
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 import warnings
@@ -154,3 +155,21 @@ def test_deterministic_under_cpu_load(recorded, tmp_path):
         # the short run's last drive-train messages hold the final torques: compare the common steps
         m = min(len(a[topic]), len(b[topic])) - (1 if "drivetrain" in topic else 0)
         assert a[topic][:m] == b[topic][:m], topic
+
+
+def test_recorded_bag_embeds_config_analyze_report(recorded, tmp_path):
+    """The recorder stores the run's config (metadata config_yaml): analyze --report needs no --config."""
+    from wt_drivetrain import bags
+    from wt_drivetrain.params import config_to_yaml, load_config
+
+    _res, bag = recorded
+    meta = bags.read_metadata(bag)
+    assert meta["source"] == "wt_drivetrain recorder_node"
+    assert meta["config_yaml"] == config_to_yaml(load_config(PAPER_YAML, {"simulation.duration": DURATION}))
+    out = subprocess.run([str(Path(sys.prefix) / "bin" / "wt-drivetrain"), "analyze", str(bag), "--report",
+                          "--out", str(tmp_path / "an"), "--json"], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    summary = json.loads(out.stdout)
+    assert Path(summary["report"]).is_file()
+    labels = [p["label"] for peaks in summary["spectral_peaks"].values() for p in peaks if p["label"]]
+    assert labels, summary["spectral_peaks"]       # peaks labelled with modal / excitation frequencies

@@ -297,6 +297,10 @@ class WtNode:
         self.diagnostics(1, f"rejected invalid input {what}: {detail}", force=True)
 
     # -------------------------------------------------------------------------------------------
+    def published(self) -> dict[str, int]:
+        """Messages published so far per per-step topic (logged as ``PUBLISHED`` at exit)."""
+        return {}
+
     def run(self) -> int:  # pragma: no cover - overridden
         raise NotImplementedError
 
@@ -354,6 +358,10 @@ def main_for(cls: type[WtNode], argv: list[str] | None = None) -> int:
                     node.linger([node._diag_pub], 0.3)
         except KeyboardInterrupt:
             code = EXIT_OK
+        with contextlib.suppress(Exception):
+            counts = node.published()
+            if counts:
+                node.log.info("PUBLISHED " + " ".join(f"{t}={c}" for t, c in sorted(counts.items())))
         return int(code)
     finally:
         if node is not None:

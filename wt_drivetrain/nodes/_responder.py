@@ -40,6 +40,9 @@ class ResponderNode(WtNode):
         self.loop.add(self.topic("speeds"), JointState, self._on_state, qos, raw=True)
         self.setup()
 
+    def published(self) -> dict[str, int]:
+        return {self.topic(key): self.stats["steps"] for key, _c, _n in self.OUTPUTS}
+
     # hooks ---------------------------------------------------------------------------------------
     def setup(self) -> None:
         raise NotImplementedError

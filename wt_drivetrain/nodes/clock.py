@@ -42,6 +42,9 @@ class ClockNode(WtNode):
             self.loop.add(self.topic("joint_states"), JointState, self._on_first, latest_qos())
         self.started = False
 
+    def published(self) -> dict[str, int]:
+        return {"/clock": self.stats["ticks"]}
+
     def _tick(self, k: int) -> None:
         t_ns = k * self.dt_ns
         self.msg.clock.sec, self.msg.clock.nanosec = divmod(t_ns, 1_000_000_000)

@@ -87,6 +87,11 @@ class DrivetrainNode(WtNode):
         if self.mode == "realtime":
             self.loop.add("/clock", Clock, self._on_clock, latest_qos())
         self.stats.update(steps=0, rejected=0, overruns=0, stale_inputs=0, window_waits=0)
+        self.n_speeds = self.n_state = 0
+
+    def published(self) -> dict[str, int]:
+        return {self.topic("speeds"): self.n_speeds, **{self.topic(k): self.n_state
+                                                        for k in ("joint_states", "torsion", "loads")}}
 
     # inputs -------------------------------------------------------------------------------------
     def _on_torque(self, which: str, data: bytes) -> None:
@@ -127,6 +132,7 @@ class DrivetrainNode(WtNode):
             raise Stop(1, f"non-finite drive-train state at t={t:.6f} s; refusing to publish it")
         self.c_speeds.stamp(k * self.dt_ns)
         self.p_speeds.publish(self.c_speeds.data())
+        self.n_speeds += 1
 
     def _publish_state(self, k: int, x: np.ndarray, ta: float, tg: float) -> None:
         """joint_states / torsion / loads of state ``x`` at t_k with the torques held over step k,
@@ -141,6 +147,7 @@ class DrivetrainNode(WtNode):
         for c, p in ((self.c_js, self.p_js), (self.c_tor, self.p_tor), (self.c_loads, self.p_loads)):
             c.stamp(t_ns)
             p.publish(c.data())
+        self.n_state += 1
         self.sim_ns = t_ns
 
     # lockstep ------------------------------------------------------------------------------------

@@ -54,9 +54,12 @@ class RecorderNode(WtNode):
         self.batch = float(self.param("batch_s", 0.004))
         self.every = int(self.param("clock_every", 1))
         compression = str(self.param("compression", "zstd"))
+        from ..params import config_to_yaml
+
+        # the run's configuration travels with the bag: `wt-drivetrain analyze --report` needs no --config
         self.writer = BagWriter(out, compression=compression, metadata={
             "source": "wt_drivetrain recorder_node", "mode": self.mode, "namespace": self.namespace,
-            "step_s": repr(self.dt), "steps": str(self.n_steps)})
+            "step_s": repr(self.dt), "steps": str(self.n_steps), "config_yaml": config_to_yaml(self.config)})
         self.path = out
         self.qos = step_qos()
         self.qos_text = qos_yaml_of(self.qos)
@@ -171,9 +174,31 @@ class RecorderNode(WtNode):
                     raise Stop(1, f"recording stalled {self.timeout + 5:g} s; incomplete: {', '.join(missing)}")
                 self._scan()
                 self.diagnostics(0 if not self.drops else 1, "recording")
+        except Stop as stop:
+            if stop.code == EXIT_OK:        # SIGINT / SIGTERM: first take what is already queued
+                self._drain()
+            raise
         finally:
             self._finish()
         return EXIT_OK
+
+    def _step_messages(self) -> int:
+        return sum(c for t, c in self.writer.counts.items() if t != "/diagnostics")
+
+    def _drain(self, quiet_s: float = 0.3, max_s: float = 2.0) -> None:
+        """Record what the publishers have sent until no per-step message came for ``quiet_s``
+        (at most ``max_s``); no acknowledgement is sent, so in lockstep the drivetrain stops within
+        its window and everything it published is in the bag."""
+        t0 = now = time.monotonic()
+        quiet_since, n = now, self._step_messages()
+        while now - quiet_since < quiet_s and now - t0 < max_s:
+            self.loop.spin_once(0.05)
+            now = time.monotonic()
+            m = self._step_messages()
+            if m != n:
+                quiet_since, n = now, m
+        self.log.info(f"stopping ({self.stop_signal}): drained {self._step_messages()} per-step messages "
+                      f"in {now - t0:.2f} s")
 
     def _finish(self) -> None:
         if getattr(self, "_finished", False):

@@ -1,0 +1,133 @@
+"""Recorder durability (issue 7): SIGINT finalises a complete, valid bag holding everything published;
+after SIGKILL ``wt-drivetrain analyze`` recovers all but at most the last chunk and says so.
+
+Each test runs the full lockstep system (recorder in the loop) on its own ROS_DOMAIN_ID, signals the
+recorder mid-run, and compares the bag with the ``PUBLISHED`` counts every node logs at exit.  With
+the recorder gone the drivetrain stops within its flow-control window and ends after ``timeout``.
+"""
+from __future__ import annotations
+
+import math
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from test.conftest import PAPER_YAML, next_domain_id
+
+pytest.importorskip("rclpy")
+
+from wt_drivetrain import bags, schema  # noqa: E402
+from wt_drivetrain.launcher import Launcher, ros_environment  # noqa: E402
+
+CLI = str(Path(sys.prefix) / "bin" / "wt-drivetrain")
+PER_STEP = ("joint_states", "torsion", "loads", "aero_wrench", "wind", "generator_wrench", "electrical", "clock")
+WINDOW, ACK_EVERY, CHUNK = 200, 20, 256 * 1024        # the recorder's / drivetrain's defaults
+
+
+def published_counts(res) -> dict[str, int]:
+    """Per topic, from the ``PUBLISHED topic=count ...`` line each node logs when it exits."""
+    out: dict[str, int] = {}
+    for name, lines in res.logs.items():
+        for line in lines:
+            if "PUBLISHED " in line:
+                for tok in line.split("PUBLISHED ", 1)[1].split():
+                    t, c = tok.rsplit("=", 1)
+                    out[t] = int(c)
+    return out
+
+
+def _run_and_signal(bag: Path, sig: int, after_steps_s: float = 2.5):
+    """Launch a long run, send ``sig`` to the recorder once it has recorded for a while; return
+    (LaunchResult, wall seconds from the signal to the launcher's end)."""
+    env = ros_environment()
+    env["ROS_DOMAIN_ID"] = str(next_domain_id())
+    launcher = Launcher([PAPER_YAML], duration=60.0, record=bag, env=env, quiet=True, timeout=5.0)
+    box: dict = {}
+    th = threading.Thread(target=lambda: box.setdefault("res", launcher.run()))
+    th.start()
+    try:
+        dt = next(n for n in launcher.nodes if n.name == "drivetrain_node") if launcher.nodes else None
+        deadline = time.monotonic() + 180
+        while not any("inputs:" in l for l in dt.lines):
+            assert th.is_alive() and time.monotonic() < deadline, "the run did not start"
+            time.sleep(0.05)
+        time.sleep(after_steps_s)
+        rec = next(n for n in launcher.nodes if n.name == "recorder_node")
+        assert rec.code is None, "recorder ended early"
+        t_sig = time.monotonic()
+        rec.proc.send_signal(sig)
+        th.join(timeout=90)
+        assert not th.is_alive(), "launcher did not end"
+    finally:
+        if th.is_alive():
+            launcher._stop_signal = "SIGTERM"
+            th.join(30)
+    return box["res"], time.monotonic() - t_sig
+
+
+def test_sigint_finalises_complete_bag_with_everything_published(tmp_path):
+    bag = tmp_path / "int.mcap"
+    res, _ = _run_and_signal(bag, signal.SIGINT)
+    assert res.codes["recorder_node"] == 0, res.codes
+    assert any("RECORDED" in l for l in res.logs["recorder_node"])
+    # complete file: summary with statistics and chunk indexes (what ros2 bag info / Foxglove use)
+    from mcap.reader import make_reader
+
+    with open(bag, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.statistics is not None and summary.chunk_indexes
+    report = bags.ReadReport(bag)
+    n_raw = sum(1 for _ in bags.iter_raw(bag, report=report))
+    assert report.complete and n_raw == summary.statistics.message_count
+    # rosbags (independent reader) opens it; counts = what the nodes published, per topic
+    from rosbags.highlevel import AnyReader
+
+    pub = published_counts(res)
+    with AnyReader([bag]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        iterated: dict[str, int] = {}
+        for conn, _t, _raw in reader.messages():
+            iterated[conn.topic] = iterated.get(conn.topic, 0) + 1
+    assert iterated == counts
+    for key in PER_STEP:
+        topic = schema.topic_name(key)
+        assert topic in pub, (topic, pub)
+        assert counts.get(topic) == pub[topic], (topic, counts.get(topic), pub[topic])
+    n_js = pub[schema.topic_name("joint_states")]
+    assert 1000 < n_js < 60_000, n_js          # stopped mid-run, after a good part of it
+
+
+def test_sigkill_analyze_recovers_all_but_last_chunk(tmp_path):
+    bag = tmp_path / "kill.mcap"
+    res, elapsed = _run_and_signal(bag, signal.SIGKILL, after_steps_s=3.0)
+    assert not res.ok and "recorder_node died with exit code -9 (SIGKILL)" in res.message, res.message
+    assert elapsed < 60
+    out = subprocess.run([CLI, "analyze", str(bag)], capture_output=True, text=True, timeout=180)
+    assert out.returncode == 0, out.stderr
+    m = re.search(r"truncated or damaged .*; recovered (\d+) messages from the complete chunks", out.stdout)
+    assert m, out.stdout
+    recovered = int(m.group(1))
+    report = bags.ReadReport(bag)
+    msgs = list(bags.iter_raw(bag, report=report))
+    assert not report.complete
+    # analyze reads (and reports) the drive-train, aero and generator topics
+    data_topics = [schema.topic_name(k) for k in PER_STEP if k != "clock"]
+    assert recovered == sum(report.counts.get(t, 0) for t in data_topics)
+    js = schema.topic_name("joint_states")
+    got = report.counts[js]
+    pub = published_counts(res)[js]
+    # lost = the unfinished chunk (in the writer's memory at the kill) + what was still queued for the
+    # recorder (at most the window plus one acknowledgement period of steps)
+    bytes_per_step = sum(31 + len(x.data) for x in msgs) / got
+    steps_per_chunk = math.ceil(CHUNK / bytes_per_step)
+    assert got > 1000, got
+    assert pub - got <= steps_per_chunk + WINDOW + ACK_EVERY, (pub, got, steps_per_chunk)
+    # what was recovered is every step in order, nothing missing in between
+    stamps = [x.log_time_ns for x in msgs if x.topic == js]
+    assert stamps == [k * 1_000_000 for k in range(got)]
