@@ -1,7 +1,9 @@
 """ROS system in lockstep: equals the in-process solver, deterministic under load, recorder loses nothing.
 
-One recorded 10 s run of the paper turbine is shared by several tests (module fixture); every
-process runs on loopback with its own ROS_DOMAIN_ID.
+One recorded 60 s run of the paper turbine at 1 kHz is shared by the tests (module fixture; issue 7's
+zero-loss acceptance: recorded count = published count per topic); the values are compared with the
+in-process solver over the whole run (bulk CDR parse) and, through the independent reader rosbags,
+over the first ``COMPARE`` seconds.  Every process runs on loopback with its own ROS_DOMAIN_ID.
 """
 from __future__ import annotations
 
@@ -21,7 +23,8 @@ pytest.importorskip("rclpy")
 from wt_drivetrain import schema  # noqa: E402
 from wt_drivetrain.launcher import Launcher, ros_environment  # noqa: E402
 
-DURATION = 10.0
+DURATION = 60.0
+COMPARE = 10.0          # seconds decoded message by message with rosbags (the slow reader)
 SHORT = 2.0
 PER_STEP = ("joint_states", "torsion", "loads", "aero_wrench", "wind", "generator_wrench", "electrical")
 
@@ -52,32 +55,42 @@ def solver_result():
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("lockstep")
-    return launch(tmp, DURATION, "paper10")
+    return launch(tmp, DURATION, "paper60")
 
 
-def _rosbags_read(bag: Path):
-    """Independent reader (PyPI rosbags): {topic: (type, [(log_time, msg)])}."""
+@pytest.fixture(scope="module")
+def rosbags_data(recorded):
+    """Independent reader (PyPI rosbags), first COMPARE s: {topic: (type, [(log_time, msg)])}."""
     from rosbags.highlevel import AnyReader
 
+    _res, bag = recorded
     out: dict[str, tuple[str, list]] = {}
     with AnyReader([bag]) as reader:
         for conn in reader.connections:
             out.setdefault(conn.topic, (conn.msgtype, []))
-        for conn, t, raw in reader.messages():
+        for conn, t, raw in reader.messages(stop=int(COMPARE * 1e9) + 1):
             out[conn.topic][1].append((t, reader.deserialize(raw, conn.msgtype)))
     return out
 
 
-def test_lockstep_equals_in_process_solver(recorded, solver_result):
+def test_lockstep_equals_in_process_solver(recorded, solver_result, rosbags_data):
     res, bag = recorded
-    r = solver_result
-    data = _rosbags_read(bag)
+    full = solver_result
+    m = int(round(COMPARE / full.dt)) + 1
+    data = rosbags_data
     js = data[schema.topic_name("joint_states")][1]
     loads = data[schema.topic_name("loads")][1]
+
+    class r:                    # the solver's first COMPARE seconds
+        t, speed, angle, net_torque = full.t[:m], full.speed[:m], full.angle[:m], full.net_torque[:m]
+        deviation, deflections, loads = full.deviation[:m], full.deflections[:m], full.loads[:m]
+        aero_torque, generator_torque = full.aero_torque[:m + 1], full.generator_torque[:m + 1]
+        dt = full.dt
+        load = staticmethod(lambda name: full.load(name)[:m])
+
     n = len(r.t)
     assert len(js) == n and len(loads) == n
-    assert [t for t, _ in js] == [int(round(k * r.dt * 1e9)) for k in range(n)] or \
-        [t for t, _ in js] == list(np.round(r.t * 1e9).astype(np.int64))
+    assert [t for t, _ in js] == [k * 1_000_000 for k in range(n)]
     speed = np.array([m.velocity for _, m in js])
     angle = np.array([m.position for _, m in js])
     lss = np.array([m.effort[list(m.name).index("lss")] for _, m in loads])
@@ -97,32 +110,56 @@ def test_lockstep_equals_in_process_solver(recorded, solver_result):
     aero = np.array([m.wrench.torque.x for _, m in data[schema.topic_name("aero_wrench")][1]])
     gt = np.array([m.wrench.torque.x for _, m in data[schema.topic_name("generator_wrench")][1]])
     assert np.array_equal(aero, r.aero_torque[:-1]) and np.array_equal(gt, r.generator_torque[:-1])
-    assert res.steps == n - 1
+    assert res.steps == len(full.t) - 1
 
 
-def test_recorded_topics_types_counts(recorded):
-    """rosbags (independent reader) sees every topic with its type and count = published count."""
+def test_whole_run_bitwise_equal_to_solver(recorded, solver_result):
+    """All 60 s (bulk CDR parse of every message): state, torques, torsion, loads bitwise."""
+    from wt_drivetrain.analysis import load_run
+
+    _res, bag = recorded
+    r = solver_result
+    run = load_run(bag)
+    n = len(run.t)
+    assert n >= len(r.t) - 1
+    for got, want in ((run.speed, r.speed), (run.angle, r.angle), (run.net_torque, r.net_torque),
+                      (run.torsion, r.deviation), (run.loads, r.loads), (run.aero_torque, r.aero_torque),
+                      (run.generator_torque, r.generator_torque), (run.wind, r.wind), (run.thrust, r.thrust)):
+        assert np.array_equal(got, want[:n])
+
+
+def test_zero_loss_recorded_equals_published(recorded):
+    """Issue 7: 60 s at 1 kHz, every topic of ours: recorded count = published count (the nodes' own
+    PUBLISHED counts), every step exactly once; rosbags sees the same topics, types and counts."""
+    from rosbags.highlevel import AnyReader
+
+    from test.test_recorder import published_counts
+    from wt_drivetrain import bags
+
     res, bag = recorded
     n = int(round(DURATION / 1e-3))
-    data = _rosbags_read(bag)
     expect = {schema.topic_name(k): (schema.TOPIC_BY_KEY[k].msg_type, n + 1 if k in ("joint_states", "torsion", "loads", "clock") else n)
               for k in PER_STEP + ("clock",)}
+    pub = published_counts(res)
+    stamps: dict[str, list[int]] = {}
+    for msg in bags.iter_raw(bag):
+        stamps.setdefault(msg.topic, []).append(msg.log_time_ns)
+    with AnyReader([bag]) as reader:
+        conns = {c.topic: (c.msgtype, c.msgcount) for c in reader.connections}
     for topic, (typ, count) in expect.items():
-        assert topic in data, topic
-        assert data[topic][0] == typ
-        assert len(data[topic][1]) == count, (topic, len(data[topic][1]), count)
-        stamps = [t for t, _ in data[topic][1]]
-        assert len(set(stamps)) == count            # no duplicates, none missing
-    assert "/diagnostics" in data
+        assert pub[topic] == count, (topic, pub[topic], count)
+        assert conns[topic] == (typ, count), (topic, conns[topic])
+        assert sorted(stamps[topic]) == [k * 1_000_000 for k in range(count)], topic   # each step once
+    assert "/diagnostics" in conns
+    assert schema.topic_name("speeds") not in conns and schema.topic_name("recorder_ack") not in conns
     # the recorder's own count line agrees
     line = next(l for l in res.logs["recorder_node"] if "RECORDED" in l)
     for topic, (_typ, count) in expect.items():
         assert f"{topic}={count}" in line
 
 
-def test_no_nan_anywhere(recorded):
-    res, bag = recorded
-    data = _rosbags_read(bag)
+def test_no_nan_anywhere(rosbags_data):
+    data = rosbags_data
     for key in ("joint_states", "torsion", "loads", "electrical"):
         for _, m in data[schema.topic_name(key)][1]:
             assert np.isfinite(m.position).all() and np.isfinite(m.velocity).all() and np.isfinite(m.effort).all()
@@ -140,7 +177,7 @@ def _step_payloads(bag: Path, until_ns: int) -> dict[str, list[bytes]]:
 
 def test_deterministic_under_cpu_load(recorded, tmp_path):
     """A second lockstep run with a CPU hog beside it gives byte-identical messages."""
-    _res, bag10 = recorded
+    _res, bag60 = recorded
     hog = subprocess.Popen([sys.executable, "-c", "while True: pass"])
     try:
         _res2, bag2 = launch(tmp_path, SHORT, "hog")
@@ -148,7 +185,7 @@ def test_deterministic_under_cpu_load(recorded, tmp_path):
         hog.kill()
         hog.wait()
     until = int(SHORT * 1e9)
-    a = _step_payloads(bag10, until)
+    a = _step_payloads(bag60, until)
     b = _step_payloads(bag2, until)
     assert set(a) == set(b)
     for topic in b:
