@@ -39,7 +39,8 @@ ifeq ($(WITH_ROSCO),1)
 	$(BIN)/python -m pip install --disable-pip-version-check -q --no-deps $(ROSCO_NODEPS) 2>&1 \
 	    | { grep -v '^WARNING: Location' || true; }
 	$(BIN)/python -m pip install --disable-pip-version-check -q -e '.[rosco]' 2>&1 \
-	    | { grep -v '^WARNING: Location' || true; }
+	    | { grep -vE "^WARNING: Location|^ERROR: pip's dependency resolver|^wisdem .* requires|^rosco .* requires" \
+	        || true; }  # the declared-but-unused WISDEM dependencies are left out on purpose (above)
 endif
 	env -u AMENT_PREFIX_PATH $(BIN)/colcon --log-base log build --merge-install --symlink-install \
 	    --paths . --build-base build --install-base install >/dev/null

@@ -57,7 +57,7 @@ setup(
         "dev": ["pytest>=7", "colcon-common-extensions"],
         # what rosco / openfast_io / windIO / wisdem.inputs import (they are installed --no-deps: Makefile)
         "rosco": ["pandas", "pyparsing", "ruamel.yaml", "pyzmq", "deepdiff", "jsonschema", "jsonmerge",
-                  "xarray", "netCDF4", "control"],
+                  "xarray", "netCDF4", "control", "openmdao"],
     },
     zip_safe=True,
     maintainer="wt_drivetrain developers",
