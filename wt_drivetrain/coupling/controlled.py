@@ -31,6 +31,10 @@ import numba
 import numpy as np
 from scipy.optimize import brentq
 
+from ..aero.component import aero_step_kernel
+from ..control.actuator import pitch_actuator_kernel
+from ..drivetrain.component import drivetrain_step_kernel
+from ..generator.models import generator_step_kernel
 from ..params import Config, ConfigError
 from .contract import ControllerInput, ControllerOutput
 
@@ -39,8 +43,7 @@ RPM = 2.0 * math.pi / 60.0
 
 @numba.njit(cache=True)
 def control_interval(n, k0, dt, x, gen_state, act_state, pitch_cmd, torque_cmd, Ad, b_aero, b_gen,
-                     aero_args, gen_args, act_args, aero_kernel, gen_kernel, dt_kernel, act_kernel,
-                     out_x, out_aero, out_gen, out_pitch):
+                     aero_args, gen_args, act_args, out_x, out_aero, out_gen, out_pitch):
     """``n`` coupled steps from step index ``k0`` (t = (k0 + j) dt) with the commands held.
 
     Row j of the outputs: state at t_j (out_x), and aero (torque, thrust, wind, Cp, TSR), generator torque
@@ -50,9 +53,9 @@ def control_interval(n, k0, dt, x, gen_state, act_state, pitch_cmd, torque_cmd, 
         t = (k0 + j) * dt
         for i in range(16):
             out_x[j, i] = x[i]
-        pitch = act_kernel(act_state, pitch_cmd, dt, *act_args)
-        ta, thrust, wind, cp, tsr = aero_kernel(t, x[8], x[0], pitch, *aero_args)
-        tg = gen_kernel(gen_state, t, dt, x[15], torque_cmd, *gen_args)
+        pitch = pitch_actuator_kernel(act_state, pitch_cmd, dt, *act_args)
+        ta, thrust, wind, cp, tsr = aero_step_kernel(t, x[8], x[0], pitch, *aero_args)
+        tg = generator_step_kernel(gen_state, t, dt, x[15], torque_cmd, *gen_args)
         out_aero[j, 0] = ta
         out_aero[j, 1] = thrust
         out_aero[j, 2] = wind
@@ -60,7 +63,7 @@ def control_interval(n, k0, dt, x, gen_state, act_state, pitch_cmd, torque_cmd, 
         out_aero[j, 4] = tsr
         out_gen[j] = tg
         out_pitch[j] = pitch
-        dt_kernel(x, Ad, b_aero, b_gen, ta, tg)
+        drivetrain_step_kernel(x, Ad, b_aero, b_gen, ta, tg)
 
 
 @dataclass
@@ -165,7 +168,6 @@ class ControlledSimulation:
 
     # ------------------------------------------------------------------------------------------
     def _aero_torque(self, omega: float, pitch: float) -> float:
-        from ..aero.component import aero_step_kernel
 
         return float(aero_step_kernel(0.0, omega, 0.0, pitch, *self.aero.kernel_args())[0])
 
@@ -218,10 +220,6 @@ class ControlledSimulation:
                                wind_speed=float(wind_at(t, *self.aero.wind.kernel_args())))
 
     def run(self) -> ControlledResult:
-        from ..aero.component import aero_step_kernel
-        from ..control.actuator import pitch_actuator_kernel
-        from ..drivetrain.component import drivetrain_step_kernel
-        from ..generator.models import generator_step_kernel
 
         cfg, n, N, dt = self.config, self.n_steps, self.N, self.dt
         x, gs = self.drivetrain.state, self.generator.state
@@ -290,8 +288,7 @@ class ControlledSimulation:
             steps = min(N, n - k)
             out_gs[k] = gs
             control_interval(steps, k, dt, x, gs, self.act_state, pitch_cmd, torque_cmd, Ad, b_aero, b_gen,
-                             aero_args, gen_args, self.act_args, aero_step_kernel, generator_step_kernel,
-                             drivetrain_step_kernel, pitch_actuator_kernel, out_x[k:k + steps],
+                             aero_args, gen_args, self.act_args, out_x[k:k + steps],
                              out_aero[k:k + steps], out_gen[k:k + steps], out_pitch[k:k + steps])
             k += steps
             c += 1
