@@ -64,7 +64,11 @@ demo: $(STAMP)
 	@echo "== 3. physically consistent: spinning drive train, generating machine, turbulent wind + 3P"
 	$(WT) simulate $(CONSISTENT) $(CONSISTENT_WIND) --duration 60 --out $(OUT)/consistent
 	$(WT) analyze $(OUT)/consistent/run.mcap --skip 5 --out $(OUT)/consistent --report
-	@echo "== reports: $(OUT)/paper_setup/report.html  $(OUT)/consistent/report.html"
+	@echo "== 4. the same turbine as ROS 2 nodes in lockstep (one process each), recorded to MCAP"
+	$(WT) launch $(CONSISTENT) --duration 10 --record $(OUT)/ros/run.mcap
+	$(WT) info $(OUT)/ros/run.mcap
+	$(WT) analyze $(OUT)/ros/run.mcap --out $(OUT)/ros --report
+	@echo "== reports: $(OUT)/paper_setup/report.html  $(OUT)/consistent/report.html  $(OUT)/ros/report.html"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -ra test
