@@ -50,6 +50,22 @@ class LaunchResult:
     bag: Path | None = None
     steps: int = 0
     logs: dict[str, list[str]] = field(default_factory=dict)
+    #: per node, the numeric counters it logged at exit (``STATS``): steps, overruns, stale_inputs,
+    #: skipped, rejected, window_waits, ticks, drops, ...
+    stats: dict[str, dict[str, float]] = field(default_factory=dict)
+    #: per topic, messages published (the nodes' ``PUBLISHED`` lines) and recorded (``RECORDED``)
+    published: dict[str, int] = field(default_factory=dict)
+    recorded: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def lost(self) -> dict[str, int]:
+        """Per recorded per-step topic: published - recorded (0 everywhere = nothing lost)."""
+        if not self.recorded:
+            return {}
+        from . import schema
+
+        internal = tuple("/" + t.name for t in schema.TOPICS if t.internal)
+        return {t: c - self.recorded.get(t, 0) for t, c in self.published.items() if not t.endswith(internal)}
 
     @property
     def steps_per_s(self) -> float:
@@ -218,10 +234,33 @@ class Launcher:
                               self.env["ROS_DOMAIN_ID"], self.record, logs={n.name: n.lines for n in self.nodes})
         for line in next((n.lines for n in self.nodes if n.name == "drivetrain_node"), []):
             if "RUN-SUMMARY" in line:
-                kv = dict(p.split("=", 1) for p in line.split("RUN-SUMMARY", 1)[1].split() if "=" in p)
+                kv = _kv(line, "RUN-SUMMARY")
                 result.steps = int(kv.get("steps", 0))
                 result.run_wall_s = float(kv.get("wall", 0.0))
+        for n in self.nodes:
+            for line in n.lines:
+                if "]: STATS " in line:
+                    result.stats[n.name] = {k: _number(v) for k, v in _kv(line, "STATS").items()}
+                elif "]: PUBLISHED " in line:
+                    result.published.update({k: int(v) for k, v in _kv(line, "PUBLISHED").items()})
+                elif "]: RECORDED " in line:
+                    result.recorded = {k: int(v) for k, v in _kv(line, "]: RECORDED ").items() if k.startswith("/")}
         return result
+
+
+def _kv(line: str, marker: str) -> dict[str, str]:
+    text = line.split(marker, 1)[1] if marker else line
+    return dict(p.rsplit("=", 1) for p in text.split() if "=" in p)
+
+
+def _number(v: str) -> float:
+    try:
+        return int(v)
+    except ValueError:
+        try:
+            return float(v)
+        except ValueError:
+            return float("nan")
 
 
 def _error_line(lines: list[str]) -> str:
@@ -237,6 +276,19 @@ def summary_text(res: LaunchResult) -> str:
     rows.append(f"result: {'OK' if res.ok else 'FAILED'} - {res.message}")
     rows.append(f"wall time {res.wall_s:.1f} s; drivetrain {res.steps} steps in {res.run_wall_s:.2f} s "
                 f"({res.steps_per_s:.0f} steps/s); ROS_DOMAIN_ID={res.domain_id}")
+    counters = []
+    for node, keys in (("drivetrain_node", ("overruns", "stale_inputs", "rejected", "window_waits")),
+                       ("clock_node", ("overruns",)), ("aero_node", ("skipped", "rejected")),
+                       ("generator_node", ("skipped", "rejected")), ("recorder_node", ("drops",))):
+        st = res.stats.get(node)
+        if st:
+            counters.append(f"{node.removesuffix('_node')}: " + ", ".join(f"{k} {st.get(k, 0):g}" for k in keys))
+    if counters:
+        rows.append("counters: " + "; ".join(counters))
     if res.bag is not None:
-        rows.append(f"bag: {res.bag}")
+        lost = {t: c for t, c in res.lost.items() if c}
+        rows.append(f"bag: {res.bag}" + (f" ({sum(res.recorded.values())} messages recorded; "
+                                          + ("nothing lost" if not lost else
+                                             "LOST " + ", ".join(f"{t} {c}" for t, c in sorted(lost.items())))
+                                          + ")" if res.recorded else ""))
     return "\n".join(rows)

@@ -33,6 +33,10 @@ from .. import schema
 
 EXIT_OK, EXIT_ERROR, EXIT_CONFIG = 0, 1, 2
 
+#: our nodes' names (their discovered readers must be matched before a per-step topic starts)
+WT_NODE_NAMES = frozenset(("aero_node", "generator_node", "drivetrain_node", "clock_node", "recorder_node",
+                           "player_node"))
+
 
 def step_qos():
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -243,11 +247,16 @@ class WtNode:
         last_log = -1e9
 
         def short(p, n, who) -> bool:
-            if p.get_subscription_count() < n:
+            count = p.get_subscription_count()
+            if count < n:
                 return True
-            # the count alone is not enough when an optional reader (e.g. a recorder) matched first
-            names = {i.node_name for i in self.node.get_subscriptions_info_by_topic(p.topic_name)}
-            return any(w.strip() not in names for w in who.split(",") if w.strip())
+            # the count alone is not enough when another reader (e.g. the recorder, or the drivetrain
+            # on /clock) matched first: the named nodes must be in the graph, and every reader of our
+            # nodes already discovered must be matched by the writer too
+            names = [i.node_name for i in self.node.get_subscriptions_info_by_topic(p.topic_name)]
+            if any(w.strip() not in names for w in who.split(",") if w.strip()):
+                return True
+            return count < sum(1 for nm in names if nm in WT_NODE_NAMES)
 
         while True:
             missing = [(p, n, who) for p, n, who in pubs if short(p, n, who)]
@@ -362,6 +371,9 @@ def main_for(cls: type[WtNode], argv: list[str] | None = None) -> int:
             counts = node.published()
             if counts:
                 node.log.info("PUBLISHED " + " ".join(f"{t}={c}" for t, c in sorted(counts.items())))
+            numbers = {k: v for k, v in node.stats.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}
+            if numbers:         # read by the launcher's summary (overruns, stale inputs, drops, ...)
+                node.log.info("STATS " + " ".join(f"{k}={v}" for k, v in numbers.items()))
         return int(code)
     finally:
         if node is not None:

@@ -87,14 +87,16 @@ class ClockNode(WtNode):
 
     def run_realtime(self) -> None:
         # start when the drivetrain is ready: it publishes its state t_0 once both torques are in
-        self._tick(0)
         last = time.monotonic()
         while not self.started:
             self.check_signal()
             self.loop.spin_once(0.05)
-            if time.monotonic() - last > 1.0:          # keep offering t_0 until the drivetrain runs
-                self._tick(0)
+            if time.monotonic() - last > 5.0:
+                self.log.info(f"waiting for the drivetrain's first state on {self.topic('joint_states')} "
+                              "(drivetrain_node)")
+                self.diagnostics(1, "waiting for drivetrain_node", force=True)
                 last = time.monotonic()
+        self._tick(0)
         period = self.every * self.dt / self.rtf
         self.log.info(f"real time: tick every {period * 1e3:.3f} ms wall (x{self.rtf:g})")
         t0 = time.monotonic()

@@ -210,7 +210,11 @@ class DrivetrainNode(WtNode):
     # real time ----------------------------------------------------------------------------------
     def run_realtime(self) -> None:
         n = self.n_steps
-        self.wait_for_readers([(self.p_speeds, 2, "aero_node, generator_node")])
+        readers = [(self.p_speeds, 2, "aero_node, generator_node"),
+                   (self.p_js, 2 if self.record else 1, "clock_node, recorder_node" if self.record else "clock_node")]
+        if self.record:
+            readers += [(self.p_tor, 1, "recorder_node"), (self.p_loads, 1, "recorder_node")]
+        self.wait_for_readers(readers)      # the clock starts pacing on our first state
         self.k = 0
         self._publish_speeds(0)
         self.log.info("real-time mode: waiting for the first torques, then following /clock (clock_node)")

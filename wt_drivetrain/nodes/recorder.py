@@ -11,7 +11,9 @@ Channel metadata carries the offered QoS.  Parameters:
 * ``ack_every`` (default 20): in lockstep with ``record:=true`` the recorder acknowledges the last
   step it has completely recorded on ``recorder/ack`` every that many steps; the drivetrain never
   runs more than its ``window`` ahead, so with reliable, deep queues nothing can be dropped;
-* in real-time mode gaps in the per-step stamps are counted as drops (diagnostics, final log).
+* gaps in the stamps of the every-step topics (drivetrain outputs, ``/clock``) are counted as drops
+  (diagnostics ``drops``, final log); the launcher also compares every node's ``PUBLISHED`` counts
+  with what was recorded (real-time mode: the QoS keeps only the newest samples).
 
 SIGINT / SIGTERM finalise the file (summary, statistics); a SIGKILL leaves every complete chunk
 readable (``wt-drivetrain analyze`` / ``bags.read_messages`` recover them).
@@ -66,6 +68,7 @@ class RecorderNode(WtNode):
         self.subscribed: set[str] = set()
         self.last_k: dict[str, int] = {}
         self.drops = 0
+        self.gaps: dict[str, int] = {}
         self.stats.update(messages=0, drops=0)
         n = self.n_steps
         self.final = {}
@@ -100,7 +103,11 @@ class RecorderNode(WtNode):
         qos_text = self.qos_text
         last_k = self.last_k
         dt_ns = self.dt_ns
-        per_step = True
+        # topics published at every step (drivetrain outputs) or every clock_every steps (/clock):
+        # a gap in their stamps is a lost message; the responders' outputs may skip states in real
+        # time by design (counted by them as `skipped`), so they are not checked here
+        stride = self.every if name == "/clock" else 1
+        gapless = name == "/clock" or any(name == self.topic(k) for k in DRIVETRAIN_KEYS)
 
         def on_msg(data, _name=name, _type=msg_type):
             t_ns = stamp_ns_of_cdr(data)
@@ -111,11 +118,15 @@ class RecorderNode(WtNode):
             prev = last_k.get(_name, -1)
             if k > prev:
                 last_k[_name] = k
+                if gapless and prev >= 0 and k - prev > stride:
+                    lost = (k - prev) // stride - 1
+                    self.drops += lost
+                    self.stats["drops"] = self.drops
+                    self.gaps[_name] = self.gaps.get(_name, 0) + lost
             if t_ns > self.sim_ns:
                 self.sim_ns = t_ns
 
         self.loop.add(name, message_class(msg_type), on_msg, self.qos, raw=True)
-        del per_step
 
     def _scan(self) -> None:
         """Subscribe to foreign topics matching ``topics`` (once a second)."""
@@ -168,6 +179,17 @@ class RecorderNode(WtNode):
                     while time.monotonic() < end:
                         self.loop.spin_once(0.05)
                     break
+                if self.mode == "realtime" and self.last_k and now - last_progress > 2.0:
+                    # real time: the publishers are done; a lost last message must not stall us
+                    tail = {t: f - self.last_k.get(t, -1) for t, f in self.final.items()
+                            if self.last_k.get(t, -1) < f and (t == "/clock" or t in self.dt_topics)}
+                    lost = sum(tail.values()) if self.every == 1 else len(tail)
+                    self.drops += lost
+                    self.stats["drops"] = self.drops
+                    for t, c in tail.items():
+                        self.gaps[t] = self.gaps.get(t, 0) + c
+                    self.log.warning(f"real time: no message for 2 s, ending; missing at the end: {tail or 'none'}")
+                    break
                 if self.mode == "lockstep" and self.last_k and now - last_progress > self.timeout + 5:
                     missing = [f"{t} (last t={self.last_k.get(t, -1) * self.dt:.6f} s)" for t, f in self.final.items()
                                if self.last_k.get(t, -1) < f]
@@ -207,7 +229,10 @@ class RecorderNode(WtNode):
         self.writer.close()
         counts = " ".join(f"{t}={c}" for t, c in sorted(self.writer.counts.items()))
         self.log.info(f"RECORDED {sum(self.writer.counts.values())} messages to {self.path}: {counts} "
-                      f"cpu_s={time.process_time():.3f}")
+                      f"cpu_s={time.process_time():.3f} drops={self.drops}")
+        if self.drops:
+            self.log.warning(f"lost messages (gaps in the per-step stamps): "
+                             + ", ".join(f"{t} {c}" for t, c in sorted(self.gaps.items())))
 
     def close(self) -> None:
         try:
