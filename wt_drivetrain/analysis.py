@@ -222,17 +222,21 @@ def label_peaks(peaks: Iterable[Peak], references: Mapping[str, float], toleranc
 
 
 def excitation_frequencies(rotor_speed_hz: float, n_blades: int, grid_hz: float | None = None,
-                           slip: float | None = None) -> dict[str, float]:
-    """Rotor harmonics 1P, nP (blade passing), 2nP and the generator's electrical lines [Hz]."""
-    ref = {"1P": rotor_speed_hz, f"{n_blades}P": n_blades * rotor_speed_hz,
+                           slip: float | None = None, electrical_min_hz: float = 5.0) -> dict[str, float]:
+    """Rotor harmonics 1P, 2P, nP (blade passing), 2nP and the generator's electrical lines [Hz].
+
+    Electrical lines (supply f, 2f, slip s·f, 2 s·f, rotor (1-s)·f) are listed only from
+    ``electrical_min_hz`` up: a generating machine's slip frequency is a fraction of a hertz and would
+    otherwise take the label of the rotor harmonics it sits among.
+    """
+    ref = {"1P": rotor_speed_hz, "2P": 2 * rotor_speed_hz, f"{n_blades}P": n_blades * rotor_speed_hz,
            f"{2 * n_blades}P": 2 * n_blades * rotor_speed_hz}
     if grid_hz is not None:
-        ref["f_grid"] = grid_hz
-        ref["2 f_grid"] = 2 * grid_hz
-        if slip is not None:
-            ref["s f_grid"] = abs(slip) * grid_hz
-            ref["2 s f_grid"] = 2 * abs(slip) * grid_hz
-            ref["(1-s) f_grid"] = abs(1 - slip) * grid_hz
+        lines = {"f_grid": grid_hz, "2 f_grid": 2 * grid_hz}
+        if slip is not None and np.isfinite(slip):
+            lines.update({"s f_grid": abs(slip) * grid_hz, "2 s f_grid": 2 * abs(slip) * grid_hz,
+                          "(1-s) f_grid": abs(1 - slip) * grid_hz})
+        ref.update({k: v for k, v in lines.items() if v >= electrical_min_hz})
     return ref
 
 
@@ -342,9 +346,11 @@ def summarize(run: RunData, config=None, n_peaks: int = 5, skip_s: float = 0.0) 
     if keep.sum() >= 8:
         f, A = dof_spectra(run, skip_s)
         tol = 2.5 * (f[1] - f[0])
+        # round-off floor: an absolute angle of |phi| rad carries ~1e-13 |phi| of rounding
+        floors = np.maximum(1e-12, 1e-13 * np.max(np.abs(run.angle[keep]), axis=0))
         out["spectral_peaks"] = {
             d: [{"frequency_hz": p.frequency_hz, "amplitude_rad": p.amplitude, "label": p.label}
-                for p in label_peaks(spectral_peaks(f, A[:, i], n=n_peaks, fmin=f[1]), refs, tol)]
+                for p in label_peaks(spectral_peaks(f, A[:, i], n=n_peaks, fmin=f[1], floor=floors[i]), refs, tol)]
             for i, d in enumerate(run.dof)}
         out["frequency_resolution_hz"] = float(f[1] - f[0])
     if refs:
