@@ -26,6 +26,18 @@ from pathlib import Path
 from typing import IO, Sequence
 
 NODES = ("recorder_node", "clock_node", "aero_node", "generator_node", "drivetrain_node")
+#: started (before the physics nodes) when the config asks for it: controller.kind reference | rosco
+CONTROLLER = "controller_node"
+#: name of the supervised process of ``external_controller`` (a user's controller command)
+EXTERNAL = "external_controller"
+
+
+def controller_kind(configs: Sequence[Path], overrides: dict | None = None) -> str:
+    """``controller.kind`` of the config files with the dotted-key overrides (ConfigError if invalid)."""
+    from .params import load_config
+
+    cfg_over = {k: v for k, v in (overrides or {}).items() if "." in k}
+    return load_config([str(c) for c in configs], cfg_over).controller.kind
 
 
 @dataclass
@@ -90,12 +102,34 @@ def _yaml_value(v) -> str:
     return str(v)
 
 
-def node_argv(name: str, configs: Sequence[Path], settings: dict, python: str | None = None) -> list[str]:
-    """``python -m wt_drivetrain.nodes.<mod> --ros-args --params-file ... -p key:=value ...``"""
+def settings_yaml(settings: dict) -> str:
+    """A ROS 2 parameter file (``/**: ros__parameters:``) of dotted ``settings`` (nested by the dots)."""
+    import yaml
+
+    tree: dict = {}
+    for k, v in settings.items():
+        d = tree
+        *head, last = str(k).split(".")
+        for h in head:
+            d = d.setdefault(h, {})
+        d[last] = v
+    return yaml.safe_dump({"/**": {"ros__parameters": tree}}, sort_keys=False)
+
+
+def node_argv(name: str, configs: Sequence[Path], settings: dict, python: str | None = None,
+              settings_file: Path | None = None) -> list[str]:
+    """``python -m wt_drivetrain.nodes.<mod> --ros-args --params-file ... [--params-file SETTINGS] -p key:=value``
+
+    rcl lets a later ``--params-file`` override a ``-p`` (measured: with paper.yaml + controlled.yaml,
+    ``-p simulation.duration:=3.0`` lost to controlled.yaml's 60 s), so the settings are also written to
+    ``settings_file`` (when given), passed after the config files."""
     mod = name[: -len("_node")]
     argv = [python or sys.executable, "-m", f"wt_drivetrain.nodes.{mod}", "--ros-args"]
     for c in configs:
         argv += ["--params-file", str(c)]
+    if settings_file is not None:
+        Path(settings_file).write_text(settings_yaml(settings))
+        argv += ["--params-file", str(settings_file)]
     for k, v in settings.items():
         argv += ["-p", f"{k}:={_yaml_value(v)}"]
     return argv
@@ -105,7 +139,11 @@ class Launcher:
     def __init__(self, configs: Sequence[Path], *, duration: float | None = None, realtime: bool = False,
                  real_time_factor: float = 1.0, record: Path | None = None, namespace: str = "/wt",
                  overrides: dict | None = None, timeout: float = 10.0, env: dict[str, str] | None = None,
-                 out: IO[str] | None = None, extra: dict[str, dict] | None = None, quiet: bool = False):
+                 out: IO[str] | None = None, extra: dict[str, dict] | None = None, quiet: bool = False,
+                 controller: bool | None = None, external_controller: Sequence[str] | None = None):
+        """``controller``: start our controller_node (None = when ``controller.kind`` is reference/rosco);
+        ``external_controller``: a command (argv) started with the same environment and supervised as
+        ``external_controller`` (its death before the end fails the run; it gets SIGINT when the run is done)."""
         self.configs = [Path(c).resolve() for c in configs]
         self.env = ros_environment(env)
         self.out = out if out is not None else sys.stderr
@@ -121,13 +159,25 @@ class Launcher:
         if duration is not None:
             common["simulation.duration"] = float(duration)
         names = [n for n in NODES if n != "recorder_node" or record]
+        if controller is None:
+            cfg_over = dict(overrides or {})
+            controller = controller_kind(self.configs, cfg_over) in ("reference", "rosco")
+        if controller:
+            names.insert(names.index("aero_node"), CONTROLLER)
         self.nodes: list[NodeProcess] = []
+        import tempfile
+
+        self._tmp = tempfile.TemporaryDirectory(prefix="wt_launch_")
         for n in names:
             settings = dict(common)
             if n == "recorder_node":
                 settings["output"] = str(self.record)
             settings.update((extra or {}).get(n, {}))
-            self.nodes.append(NodeProcess(n, node_argv(n, self.configs, settings)))
+            self.nodes.append(NodeProcess(n, node_argv(n, self.configs, settings,
+                                                       settings_file=Path(self._tmp.name) / f"{n}.yaml")))
+        self.external: NodeProcess | None = None
+        if external_controller:
+            self.external = NodeProcess(EXTERNAL, [str(a) for a in external_controller])
         self._stop_signal: str | None = None
 
     # ------------------------------------------------------------------------------------------
@@ -145,8 +195,11 @@ class Launcher:
     def _on_signal(self, signum, _frame) -> None:
         self._stop_signal = signal.Signals(signum).name
 
+    def _all(self) -> list[NodeProcess]:
+        return self.nodes + ([self.external] if self.external is not None else [])
+
     def start(self) -> None:
-        for n in self.nodes:
+        for n in ([self.external] if self.external is not None else []) + self.nodes:
             n.proc = subprocess.Popen(n.argv, env=self.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                       text=True, bufsize=1, start_new_session=True)
             n.started = time.monotonic()
@@ -154,7 +207,7 @@ class Launcher:
             self._say(f"started {n.name} (pid {n.proc.pid})")
 
     def _poll(self) -> None:
-        for n in self.nodes:
+        for n in self._all():
             if n.code is None and n.proc is not None:
                 c = n.proc.poll()
                 if c is not None:
@@ -164,7 +217,7 @@ class Launcher:
     def stop_all(self, grace: float = 5.0) -> None:
         """SIGINT the running nodes, then SIGTERM, then SIGKILL."""
         for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
-            running = [n for n in self.nodes if n.code is None and n.proc is not None]
+            running = [n for n in self._all() if n.code is None and n.proc is not None]
             if not running:
                 return
             for n in running:
@@ -207,6 +260,9 @@ class Launcher:
                     ok, message = False, f"interrupted by {self._stop_signal}"
                     break
                 failed = [n for n in self.nodes if n.code not in (None, 0)]
+                ext = self.external
+                if ext is not None and ext.code is not None and not all(n.code == 0 for n in self.nodes):
+                    failed.append(ext)          # an external controller that ends before the run does
                 if failed:
                     f = min(failed, key=lambda n: n.ended)
                     ok = False
@@ -230,8 +286,8 @@ class Launcher:
             for s, h in old.items():
                 signal.signal(s, h)
         wall = time.monotonic() - t0
-        result = LaunchResult(ok, message, {n.name: n.code for n in self.nodes}, wall, 0.0,
-                              self.env["ROS_DOMAIN_ID"], self.record, logs={n.name: n.lines for n in self.nodes})
+        result = LaunchResult(ok, message, {n.name: n.code for n in self._all()}, wall, 0.0,
+                              self.env["ROS_DOMAIN_ID"], self.record, logs={n.name: n.lines for n in self._all()})
         for line in next((n.lines for n in self.nodes if n.name == "drivetrain_node"), []):
             if "RUN-SUMMARY" in line:
                 kv = _kv(line, "RUN-SUMMARY")
@@ -270,6 +326,10 @@ def _error_line(lines: list[str]) -> str:
     return ""
 
 
+#: command counters of aero/generator with a controller (docs/control.md)
+CONTROL_COUNTERS = ("commands", "held_commands", "late_commands", "bad_stamp", "duplicate_commands")
+
+
 def summary_text(res: LaunchResult) -> str:
     rows = [f"{'node':<16} exit code"]
     rows += [f"{n:<16} {Launcher.describe_code(c)}" for n, c in res.codes.items()]
@@ -282,6 +342,12 @@ def summary_text(res: LaunchResult) -> str:
                        ("generator_node", ("skipped", "rejected")), ("recorder_node", ("drops",))):
         st = res.stats.get(node)
         if st:
+            counters.append(f"{node.removesuffix('_node')}: " + ", ".join(f"{k} {st.get(k, 0):g}" for k in keys))
+    for node, keys in (("aero_node", CONTROL_COUNTERS + ("nonfinite_pitch", "pitch_clamped")),
+                       ("generator_node", CONTROL_COUNTERS + ("nonfinite_torque", "torque_clamped")),
+                       ("controller_node", ("answered", "law_nonfinite", "stalled"))):
+        st = res.stats.get(node)
+        if st and keys[0] in st:
             counters.append(f"{node.removesuffix('_node')}: " + ", ".join(f"{k} {st.get(k, 0):g}" for k in keys))
     if counters:
         rows.append("counters: " + "; ".join(counters))

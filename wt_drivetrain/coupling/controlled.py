@@ -131,7 +131,11 @@ def make_controller(config: Config, surface=None):
 class ControlledSimulation:
     """Closed loop; ``run()`` returns a :class:`ControlledResult`."""
 
-    def __init__(self, config: Config, controller=None, duration: float | None = None):
+    def __init__(self, config: Config, controller=None, duration: float | None = None, *,
+                 controlled: bool | None = None):
+        """``controlled=True`` without a controller object: the set-up of a controlled run (steady start on the
+        reference torque law at fine pitch, converter torque, actuator state) without building the controller
+        of ``controller.kind`` -- what the ROS nodes use (the controller runs in its own process)."""
         from ..aero.component import AeroComponent
         from ..aero.surface import build_surface
         from ..drivetrain import DrivetrainComponent
@@ -155,11 +159,14 @@ class ControlledSimulation:
         self.aero = AeroComponent(config, self.duration)
         self.surface = self.aero.surface if self.aero.surface is not None else build_surface(config)
         self.torque_mode = config.generator.supply == "converter_torque"
-        if controller is None:
-            controller = make_controller(config, self.surface)
-        elif isinstance(controller, str):
+        if isinstance(controller, str):
             raise TypeError("controller: pass a controller object (or None for controller.kind)")
-        if controller is not None and not self.torque_mode:
+        if controlled is None:
+            if controller is None:
+                controller = make_controller(config, self.surface)
+            controlled = controller is not None
+        self.controlled = bool(controlled or controller is not None)
+        if self.controlled and not self.torque_mode:
             raise ConfigError(f"generator.supply = {config.generator.supply!r}: a controller commands the generator "
                               "torque; use 'converter_torque' (config/controlled.yaml)")
         self.controller = controller
@@ -176,7 +183,7 @@ class ControlledSimulation:
         from ..generator.component import GeneratorComponent
 
         cfg, G = self.config, self.G
-        if self.controller is None:
+        if not self.controlled:
             pitch0 = float(cfg.operating.pitch)
             omega = cfg.operating.rotor_speed * RPM
             brake = self._aero_torque(omega, pitch0) / G

@@ -35,7 +35,7 @@ EXIT_OK, EXIT_ERROR, EXIT_CONFIG = 0, 1, 2
 
 #: our nodes' names (their discovered readers must be matched before a per-step topic starts)
 WT_NODE_NAMES = frozenset(("aero_node", "generator_node", "drivetrain_node", "clock_node", "recorder_node",
-                           "player_node"))
+                           "player_node", "controller_node"))
 
 
 def step_qos():

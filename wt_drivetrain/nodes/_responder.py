@@ -25,13 +25,20 @@ class ResponderNode(WtNode):
         from sensor_msgs.msg import JointState
 
         from ..coupling.solver import Simulation
+        from ._control import CONTROLLER_NODE, build_setup, controlled
 
         self.dof_names = ("hub", "generator")
         # The in-process solver's set-up (steady operating point, initial states): the same numbers.
-        self.sim = Simulation(self.config)
+        # With a controller in the loop: the in-process closed loop's (coupling.controlled) set-up.
+        self.controlled = controlled(self.config)
+        self.sim = build_setup(self.config) if self.controlled else Simulation(self.config)
+        kind = self.config.controller.kind
+        #: the controller node whose readers we wait for ('' = an external one of unknown name)
+        self.controller_node = str(self.param("controller_node", CONTROLLER_NODE if kind in ("reference", "rosco")
+                                              else ""))
         qos = step_qos() if self.mode == "lockstep" else latest_qos()
         self.pubs = {}
-        for key, cls, _n in self.OUTPUTS:
+        for key, cls, _n in self.outputs():
             self.pubs[key] = self.node.create_publisher(_cls(cls), self.topic(key), qos)
         self.pending: dict[int, object] = {}
         self.next_k = 0
@@ -41,7 +48,11 @@ class ResponderNode(WtNode):
         self.setup()
 
     def published(self) -> dict[str, int]:
-        return {self.topic(key): self.stats["steps"] for key, _c, _n in self.OUTPUTS}
+        return {self.topic(key): self.stats["steps"] for key, _c, _n in self.outputs()}
+
+    def outputs(self) -> tuple:
+        """(topic key, message class name, readers needed besides the recorder) of this run."""
+        return self.OUTPUTS
 
     # hooks ---------------------------------------------------------------------------------------
     def setup(self) -> None:
@@ -101,10 +112,25 @@ class ResponderNode(WtNode):
         self.stats["steps"] += 1
         self.last_progress = time.monotonic()
 
+    #: outputs a controller reads (docs/control.md contract): one more reader when it is named
+    MEASUREMENTS: tuple[str, ...] = ()
+
+    def readers(self) -> list:
+        out = []
+        for key, _c, n in self.outputs():
+            who = [self.CONSUMER] if n else []
+            if self.controlled and self.controller_node and key in self.MEASUREMENTS:
+                n += 1
+                who.append(self.controller_node)
+            if self.record:
+                n += 1
+                who.append("recorder_node")
+            if n > 0:
+                out.append((self.pubs[key], n, ", ".join(who)))
+        return out
+
     def run(self) -> int:
-        readers = [(self.pubs[key], n + (1 if self.record else 0),
-                    ", ".join(w for w in ((self.CONSUMER if n else ""), ("recorder_node" if self.record else "")) if w))
-                   for key, _c, n in self.OUTPUTS if n + (1 if self.record else 0) > 0]
+        readers = self.readers()
         if self.mode == "lockstep":
             self.wait_for_readers(readers)
         self.log.info(f"ready ({self.mode}); waiting for the drivetrain state on {self.topic('speeds')} "

@@ -47,7 +47,14 @@ class DrivetrainNode(WtNode):
         self.rtf = float(self.param("real_time_factor", 1.0))
         if not 1 <= self.window < 1900:
             raise ValueError(f"window = {self.window!r} steps: out of range, allowed 1 .. 1899")
-        self.sim = Simulation(self.config)          # the solver's set-up: identical initial state
+        from ._control import CONTROLLER_NODE, build_setup, controlled
+
+        # the solver's set-up: identical initial state (with a controller: the in-process closed loop's)
+        self.controlled = controlled(self.config)
+        self.sim = build_setup(self.config) if self.controlled else Simulation(self.config)
+        kind = self.config.controller.kind
+        self.controller_node = str(self.param("controller_node", CONTROLLER_NODE if kind in ("reference", "rosco")
+                                              else ""))
         self.dtc = self.sim.drivetrain
         model = self.sim.model
         self.x = self.dtc.state                     # advanced in place by the component
@@ -173,8 +180,13 @@ class DrivetrainNode(WtNode):
         n = self.n_steps
         readers = [(self.p_speeds, 2, "aero_node, generator_node")]
         if self.record:
-            readers += [(self.p_js, 2, "clock_node, recorder_node"), (self.p_tor, 1, "recorder_node"),
-                        (self.p_loads, 1, "recorder_node")]
+            readers += [(self.p_tor, 1, "recorder_node"), (self.p_loads, 1, "recorder_node")]
+        if self.record or self.controlled:
+            # joint_states: clock (+ recorder) (+ the controller: named, or one more reader if external)
+            who = ["clock_node"] + (["recorder_node"] if self.record else [])
+            if self.controlled and self.controller_node:
+                who.append(self.controller_node)
+            readers.append((self.p_js, 1 + int(self.record) + int(self.controlled), ", ".join(who)))
         self.wait_for_readers(readers)
         self.log.info(f"inputs: {self.topic('aero_wrench')} (aero_node), {self.topic('generator_wrench')} "
                       f"(generator_node); lockstep, {n} steps of {self.dt:g} s"

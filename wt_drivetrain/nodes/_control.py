@@ -1,0 +1,205 @@
+"""Controller plug-in on the ROS side (issue 8): the controlled set-up shared by the physics nodes and the
+command inputs of the aero node (pitch) and the generator node (torque).  No control law here.
+
+* :func:`controlled` -- whether the config puts a controller in the loop (``controller.kind != 'none'``);
+* :func:`build_setup` -- the in-process closed loop's set-up (:class:`~wt_drivetrain.coupling.controlled.
+  ControlledSimulation` with ``controlled=True``: steady start on the reference torque law at fine pitch,
+  converter torque, pitch-actuator state), with the attributes the nodes read from ``coupling.solver.
+  Simulation`` (``model``, ``ratios``, ``ref_speed`` = 0, ``pitch``), kernels warmed up;
+* :class:`CommandInput` -- one command topic: checks every message (docs/control.md "bad input"), stores the
+  commands by control instant and implements the lockstep rule (``controller.required``, ``timeout``,
+  ``on_timeout``) for the step that needs the command stamped ``t_k``.
+"""
+from __future__ import annotations
+
+import math
+import time
+from typing import Callable
+
+import numpy as np
+
+from ._base import Stop
+
+#: our controller node (launcher / launch file): its readers are waited for at start-up
+CONTROLLER_NODE = "controller_node"
+
+
+def controlled(config) -> bool:
+    return config.controller.kind != "none"
+
+
+def control_steps(config) -> int:
+    """N = controller.period / simulation.step (ConfigError unless an integer)."""
+    from ..params import ConfigError
+
+    ratio = config.controller.period / config.simulation.step
+    n = int(round(ratio))
+    if n < 1 or abs(n - ratio) > 1e-9 * ratio:
+        raise ConfigError(f"controller.period = {config.controller.period!r} s: must be an integer multiple of "
+                          f"simulation.step = {config.simulation.step:g} s (got {ratio:.6g} steps)")
+    return n
+
+
+def build_setup(config):
+    """ControlledSimulation set-up (no controller object) dressed as the nodes' ``Simulation``."""
+    from ..aero.component import aero_step_kernel
+    from ..control.actuator import pitch_actuator_kernel
+    from ..coupling.controlled import ControlledSimulation
+    from ..drivetrain.component import drivetrain_step_kernel
+    from ..drivetrain.model import speed_ratios
+    from ..drivetrain.outputs import derived_outputs_kernel, kernel_matrices
+    from ..generator.models import generator_electrical_kernel, generator_step_kernel
+
+    sim = ControlledSimulation(config, controlled=True)
+    sim.model = sim.drivetrain.model
+    sim.ratios = np.asarray(speed_ratios(config.drivetrain), float)
+    sim.ref_speed = 0.0
+    sim.pitch = float(sim.pitch0)
+    sim.N = control_steps(config)
+    # warm-up on scratch copies: numba compiles / loads its cache now, not inside the first step
+    dt = sim.dt
+    x, g, a = sim.drivetrain.state.copy(), sim.generator.state.copy(), sim.act_state.copy()
+    Ad, b_aero, b_gen = sim.drivetrain.matrices(dt)
+    p = pitch_actuator_kernel(a, sim.pitch, dt, *sim.act_args)
+    ta = aero_step_kernel(0.0, x[8], x[0], p, *sim.aero.kernel_args())[0]
+    tg = generator_step_kernel(g, 0.0, dt, x[15], sim.initial_brake, *sim.generator.kernel_args())
+    generator_electrical_kernel(g, 0.0, x[15], *sim.generator.kernel_args())
+    drivetrain_step_kernel(x, Ad, b_aero, b_gen, ta, tg)
+    mats = kernel_matrices(sim.model)
+    ne = mats[2].shape[0]
+    derived_outputs_kernel(x, 0.0, ta, tg, 0.0, *mats, np.empty(8), np.empty(8), np.empty(8), np.empty(8),
+                           np.empty(ne), np.empty(ne))
+    return sim
+
+
+class CommandInput:
+    """Commands of one topic, checked and keyed by control instant (step index k, k % N == 0).
+
+    ``parse(raw bytes) -> (stamp ns, value)``.  Rules (docs/control.md):
+
+    * stamp not at a control instant -> rejected (``bad_stamp``); older than the instant being waited for ->
+      rejected (``late_commands``); a second command for the same instant -> ignored (``duplicate_commands``);
+    * NaN/inf -> rejected (``nonfinite_<what>``): it never counts as the answer, the last valid command stays;
+    * outside ``[lo, hi]`` -> clamped (``<what>_clamped``);
+    * :meth:`value_for` ``(j)`` gives the command held over step ``j``; at a control instant with
+      ``required`` it waits for the command stamped ``t_j``; after ``timeout`` wall seconds ``on_timeout``
+      'error' raises :class:`Stop` naming the topic, 'hold' keeps the last command (``held_commands``).
+    """
+
+    def __init__(self, node, what: str, topic: str, unit: str, parse: Callable[[bytes], tuple[int, float] | None],
+                 lo: float, hi: float, range_name: str, initial: float, steps: int):
+        c = node.config.controller
+        self.node = node
+        self.what, self.topic, self.unit, self.parse = what, topic, unit, parse
+        self.lo, self.hi, self.range_name = lo, hi, range_name
+        self.value = float(initial)
+        self.N = steps
+        self.required = bool(c.required) and node.mode == "lockstep"
+        self.timeout = float(c.timeout)
+        self.on_timeout = c.on_timeout
+        self.store: dict[int, float] = {}
+        self.need = 0               # the next control instant (step index) whose command is still to come
+        self.received = 0
+        self._first: set[str] = set()
+        for key in ("commands", f"nonfinite_{what}", f"{what}_clamped", "bad_stamp", "late_commands",
+                    "duplicate_commands", "held_commands"):
+            node.stats.setdefault(key, 0)
+
+    # ------------------------------------------------------------------------------------------
+    def _note(self, key: str, text: str, level: int = 1) -> None:
+        node = self.node
+        node.stats[key] += 1
+        node.stats[f"last_{key}"] = text
+        first = key not in self._first     # the first of each kind is logged and forced out; all are counted
+        if first:
+            self._first.add(key)
+            node.log.warning(f"{self.topic}: {text}")
+        node.diagnostics(level, f"{self.topic}: {text}", {key: node.stats[key]}, force=first)
+
+    def on_message(self, data: bytes) -> None:
+        node = self.node
+        parsed = self.parse(data)
+        if parsed is None:
+            self._note("bad_stamp", "unparsable message (not XCDR1 little endian)")
+            return
+        t_ns, v = parsed
+        k, rem = divmod(t_ns, node.dt_ns)
+        if rem or k % self.N:
+            self._note("bad_stamp", f"command stamped {t_ns / 1e9:.9f} s is not at a control instant "
+                                    f"(every {self.N * node.dt:g} s); rejected")
+            return
+        if not math.isfinite(v):
+            self._note(f"nonfinite_{self.what}", f"t = {t_ns / 1e9:.3f} s: {self.what} command {v!r} {self.unit} is "
+                                                 f"not finite; rejected, holding the last valid command "
+                                                 f"{self.value:g} {self.unit}")
+            return
+        if k < self.need:
+            self._note("late_commands", f"command stamped {t_ns / 1e9:.3f} s arrived after its step "
+                                        f"(now at {self.need * node.dt:.3f} s); ignored")
+            return
+        if k in self.store:
+            self._note("duplicate_commands", f"second command stamped {t_ns / 1e9:.3f} s; the first is kept")
+            return
+        if not self.lo <= v <= self.hi:
+            q = min(max(v, self.lo), self.hi)
+            self._note(f"{self.what}_clamped", f"t = {t_ns / 1e9:.3f} s: {self.what} command {v:g} {self.unit} "
+                                               f"outside [{self.lo:g}, {self.hi:g}] {self.unit} "
+                                               f"({self.range_name}); clamped to {q:g} {self.unit}")
+            v = q
+        self.store[k] = v
+        self.received += 1
+        node.stats["commands"] = self.received
+
+    def value_for(self, j: int) -> float:
+        """Command held over step ``j`` (waits at a control instant when ``required``)."""
+        node = self.node
+        if not self.required:               # as they arrive: the newest command stamped <= t_j
+            if self.store:
+                ready = [k for k in self.store if k <= j]
+                if ready:
+                    k = max(ready)
+                    self.value = self.store[k]
+                    for old in ready:
+                        del self.store[old]
+                    self.need = k + 1
+            return self.value
+        if j % self.N:
+            return self.value
+        if j not in self.store:
+            node.loop.poll()
+        if j not in self.store:
+            deadline = time.monotonic() + self.timeout
+            while j not in self.store:
+                node.check_signal()
+                node.loop.spin_once(0.02)
+                if time.monotonic() > deadline and j not in self.store:
+                    text = (f"controller: no {self.topic} command stamped {j * node.dt:.3f} s "
+                            f"within {self.timeout:g} s")
+                    if self.on_timeout == "error":
+                        raise Stop(1, text + " (controller.on_timeout: error)")
+                    self._note("held_commands", text + f"; holding the last command {self.value:g} {self.unit} "
+                                                       "(controller.on_timeout: hold)")
+                    self.need = j + 1
+                    return self.value
+        self.value = self.store.pop(j)
+        self.need = j + 1
+        for old in [k for k in self.store if k < self.need]:
+            del self.store[old]
+        return self.value
+
+
+def parse_pitch_command(data: bytes):
+    """(stamp ns, position[0]) of a raw JointState command; NaN if it has no position."""
+    from ._base import parse_joint_state_pv
+
+    p = parse_joint_state_pv(data)
+    if p is None:
+        return None
+    t_ns, pos, _vel = p
+    return t_ns, (float(pos[0]) if len(pos) else math.nan)
+
+
+def parse_torque_command(data: bytes):
+    from ._base import parse_wrench_torque_x
+
+    return parse_wrench_torque_x(data)
