@@ -19,6 +19,7 @@ EXECUTABLES = {
     "clock_node": "wt_drivetrain.nodes.clock:main",
     "recorder_node": "wt_drivetrain.nodes.recorder:main",
     "player_node": "wt_drivetrain.nodes.player:main",
+    "controller_node": "wt_drivetrain.nodes.controller:main",
 }
 
 setup(

@@ -1,4 +1,5 @@
-"""``wt-drivetrain launch CONFIG... [--duration S] [--realtime] [--record FILE.mcap]``: the ROS system."""
+"""``wt-drivetrain launch CONFIG... [--duration S] [--realtime] [--record FILE.mcap] [--controller-command CMD]``:
+the ROS system (with controller_node when ``controller.kind`` is reference/rosco)."""
 from __future__ import annotations
 
 import argparse
@@ -22,12 +23,18 @@ def register(sub) -> argparse.ArgumentParser:
     p.add_argument("--timeout", type=float, default=10.0,
                    help="wall seconds a node waits for a missing peer input before stopping the run")
     p.add_argument("--quiet", action="store_true", help="do not echo the nodes' output")
+    p.add_argument("--no-controller", action="store_true",
+                   help="do not start controller_node even if controller.kind is reference/rosco (yours runs instead)")
+    p.add_argument("--controller-command", default=None, metavar="CMD",
+                   help="start and supervise your controller with this shell-split command (same ROS environment), "
+                        "e.g. 'python -m my_controller.node --ros-args -r __ns:=/wt'; implies --no-controller")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=run)
     return p
 
 
 def run(args) -> int:
+    import shlex
     import sys
     from pathlib import Path
 
@@ -53,7 +60,9 @@ def run(args) -> int:
     record = Path(args.record) if args.record else None
     launcher = Launcher(args.config, duration=args.duration, realtime=args.realtime, real_time_factor=args.rtf,
                         record=record, namespace=args.namespace, overrides=overrides, timeout=args.timeout,
-                        quiet=args.quiet)
+                        quiet=args.quiet,
+                        controller=False if (args.no_controller or args.controller_command) else None,
+                        external_controller=shlex.split(args.controller_command) if args.controller_command else None)
     res = launcher.run()
     if args.json:
         print(json.dumps({"ok": res.ok, "message": res.message, "codes": res.codes, "wall_s": res.wall_s,

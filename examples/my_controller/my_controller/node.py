@@ -5,6 +5,10 @@ Publishes   /wt/controller/pitch_command  (sensor_msgs/JointState, name ["pitch"
             /wt/controller/torque_command (geometry_msgs/WrenchStamped, wrench.torque.x braking [N*m])
 Every command carries header.stamp = the stamp of the measurement it answers (the lockstep key).
 Run: ros2 run my_controller controller_node --ros-args -r __ns:=/wt
+ or, without building the package:  PYTHONPATH=examples/my_controller python -m my_controller.node \
+         --ros-args -r __ns:=/wt -p use_sim_time:=true
+ with the simulation started as  wt-drivetrain launch config/paper.yaml config/controlled.yaml \
+         --set controller.kind=external --controller-command "..."  (lockstep waits for these commands; see docs/control.md)
 """
 import rclpy
 from geometry_msgs.msg import WrenchStamped
@@ -21,7 +25,8 @@ class ControllerNode(Node):
         self.declare_parameter("controller.period", 0.01)
         self.law = SimpleLaw(period=self.get_parameter("controller.period").value)
         self.period_ns = int(round(self.law.dt * 1e9))
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+        # reliable; deep enough for the steps between two control instants (lockstep runs ahead by <= N steps)
+        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
         self.pitch_pub = self.create_publisher(JointState, "controller/pitch_command", qos)
         self.torque_pub = self.create_publisher(WrenchStamped, "controller/torque_command", qos)
         self.create_subscription(JointState, "drivetrain/joint_states", self.on_state, qos)
@@ -51,3 +56,7 @@ def main(args=None):
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
