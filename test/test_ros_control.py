@@ -1,0 +1,239 @@
+"""Issue 8 on ROS: a controller node in the lockstep loop (reference, ROSCO, an external package).
+
+Short runs (wind step 8 -> 14 m/s moved to t = 1 s): the lockstep ROS run with the reference controller
+reproduces the in-process closed loop (``coupling.controlled``) bitwise; a second run with a rogue NaN
+publisher on the pitch-command topic is identical (NaN rejected, diagnosed); a stalled controller ends the
+run naming the command (on_timeout error) or is held for exactly the stalled instants (hold); ROSCO runs
+without a DISCON error; examples/my_controller runs as an external controller.  Every process: loopback
+discovery, its own ROS_DOMAIN_ID.
+"""
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from test.conftest import PAPER_YAML, REPO, next_domain_id
+
+pytest.importorskip("rclpy")
+
+from wt_drivetrain import schema  # noqa: E402
+from wt_drivetrain.launcher import Launcher, ros_environment  # noqa: E402
+
+CONTROLLED = REPO / "config" / "controlled.yaml"
+DURATION = 6.0
+STEP_AT = {"wind.change_time": 1.0}
+
+
+def _env() -> dict:
+    env = ros_environment()
+    env["ROS_DOMAIN_ID"] = str(next_domain_id())
+    return env
+
+
+def _launch(tmp: Path | None, name: str, duration: float, overrides: dict | None = None, env=None, **kw):
+    over = {**STEP_AT, **(overrides or {})}
+    extra = kw.pop("extra", {})
+    bag = tmp / f"{name}.mcap" if tmp is not None else None
+    launcher = Launcher([PAPER_YAML, CONTROLLED], duration=duration, record=bag, env=env or _env(), quiet=True,
+                        timeout=30.0, overrides=over, extra=extra, **kw)
+    return launcher.run(), bag
+
+
+def _log(res) -> str:
+    return f"{res.message}\n" + "\n".join(f"[{n}] {l}" for n, ls in res.logs.items() for l in ls[-12:])
+
+
+def _series(bag: Path) -> dict[str, np.ndarray]:
+    from wt_drivetrain import bags
+    from wt_drivetrain.nodes._base import parse_joint_state_pv, parse_wrench_torque_x
+
+    rows: dict[str, list] = {}
+    for m in bags.iter_raw(bag):
+        rows.setdefault(m.topic, []).append((m.log_time_ns, m.data))
+    out = {}
+    wrench = ("/wt/generator/wrench", "/wt/controller/torque_command")
+    joint = {"/wt/drivetrain/joint_states": 2, "/wt/aero/pitch": 1, "/wt/controller/pitch_command": 1}
+    for topic, items in rows.items():
+        items.sort(key=lambda r: r[0])
+        if topic in wrench:
+            out[topic] = np.array([parse_wrench_torque_x(d)[1] for _t, d in items])
+        elif topic in joint:
+            out[topic] = np.array([parse_joint_state_pv(d)[joint[topic]] for _t, d in items])
+        elif topic == "/diagnostics":
+            out[topic] = [d for _t, d in items]
+        out[topic + "#t"] = np.array([t for t, _d in items])
+    return out
+
+
+@pytest.fixture(scope="module")
+def in_process():
+    from wt_drivetrain.coupling.controlled import run_controlled
+    from wt_drivetrain.params import load_config
+
+    cfg = load_config([PAPER_YAML, CONTROLLED], {**STEP_AT, "simulation.duration": DURATION})
+    return run_controlled(cfg)
+
+
+@pytest.fixture(scope="module")
+def reference_run(tmp_path_factory):
+    res, bag = _launch(tmp_path_factory.mktemp("ctl"), "reference", DURATION)
+    assert res.ok, _log(res)
+    return res, bag
+
+
+def _assert_equals_in_process(bag: Path, r, rogue: bool = False) -> None:
+    s = _series(bag)
+    n = len(r.t) - 1
+    js = s["/wt/drivetrain/joint_states"]
+    assert js.shape == (n + 1, 8)
+    np.testing.assert_array_equal(js[:, 0], r.rotor_speed)            # bitwise
+    np.testing.assert_array_equal(js[:, 7], r.generator_speed)
+    pitch = s["/wt/aero/pitch"]
+    assert pitch.shape == (n, 1)
+    np.testing.assert_array_equal(pitch[:, 0], r.pitch[:n])
+    np.testing.assert_array_equal(s["/wt/generator/wrench"], r.generator_torque[:n])
+    pc, pc_t = s["/wt/controller/pitch_command"][:, 0], s["/wt/controller/pitch_command#t"]
+    if rogue:               # the bag holds the rogue's NaN commands too (every publisher is recorded)
+        keep = np.isfinite(pc)
+        assert (~keep).sum() > 0
+        pc, pc_t = pc[keep], pc_t[keep]
+    np.testing.assert_array_equal(pc, r.raw_pitch_command)
+    np.testing.assert_array_equal(s["/wt/controller/torque_command"], r.raw_torque_command)
+    assert np.array_equal(pc_t, np.round(r.t_control * 1e9).astype(np.int64))
+
+
+def test_reference_lockstep_equals_in_process(reference_run, in_process):
+    """(a) rotor/generator speed, pitch, generator torque and both commands bitwise = ControlledSimulation."""
+    res, bag = reference_run
+    r = in_process
+    _assert_equals_in_process(bag, r)
+    # the wind step is seen and regulated: pitch leaves fine pitch, speed above the initial point
+    assert r.pitch.max() > 3.0 and r.rotor_speed.max() > 1.02 * r.rotor_speed[0]
+    st = res.stats["aero_node"]
+    assert st["commands"] == len(r.t_control) and st["held_commands"] == 0 and st["nonfinite_pitch"] == 0
+    assert res.stats["generator_node"]["commands"] == len(r.t_control)
+    assert res.stats["controller_node"]["answered"] == len(r.t_control)
+
+
+ROGUE = r"""
+import math, sys, rclpy
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from wt_drivetrain.nodes._base import step_qos
+rclpy.init()
+node = Node("rogue")
+pub = node.create_publisher(JointState, "/wt/controller/pitch_command", step_qos())
+out = JointState(name=["pitch"], position=[math.nan])
+def on_state(m):
+    if (m.header.stamp.nanosec // 1000000) % 10 == 0:
+        out.header.stamp = m.header.stamp
+        pub.publish(out)
+node.create_subscription(JointState, "/wt/drivetrain/joint_states", on_state, step_qos())
+# a publisher of the WRONG type on the torque-command topic: DDS never matches it with the typed readers
+from std_msgs.msg import String
+wrong = node.create_publisher(String, "/wt/controller/torque_command", 10)
+node.create_timer(0.05, lambda: wrong.publish(String(data="not a wrench")))
+print("ready", flush=True)
+try:
+    rclpy.spin(node)
+except BaseException:
+    pass
+"""
+
+
+def test_rogue_nan_pitch_rejected_and_run_identical(reference_run, in_process, tmp_path):
+    """(b) deterministic: a second run gives the same series, bitwise -- here with (d) a rogue NaN
+    pitch-command publisher and a wrong-type publisher on the torque-command topic beside the controller."""
+    env = _env()
+    rogue = subprocess.Popen([sys.executable, "-c", ROGUE], env=env, stdout=subprocess.PIPE, text=True)
+    try:
+        assert rogue.stdout.readline().strip() == "ready"
+        res, bag = _launch(tmp_path, "rogue", DURATION, env=env)
+    finally:
+        rogue.terminate()
+        rogue.wait(10)
+    assert res.ok, _log(res)
+    st = res.stats["aero_node"]
+    assert st["nonfinite_pitch"] > 0, st          # rejected, counted
+    assert any("not finite; rejected" in l for l in res.logs["aero_node"]), res.logs["aero_node"][-10:]
+    s = _series(bag)
+    assert np.isfinite(s["/wt/aero/pitch"]).all()
+    diag = b"".join(s["/diagnostics"])
+    assert b"is not finite; rejected" in diag          # on /diagnostics
+    _assert_equals_in_process(bag, in_process, rogue=True)  # no NaN downstream: identical to the clean run
+
+
+def test_stalled_controller_error(tmp_path):
+    """(c) on_timeout error: the run ends naming the missing command."""
+    t0 = time.monotonic()
+    res, _ = _launch(None, "stall", 2.0, {"controller.timeout": 1.0, "controller.on_timeout": "error"},
+                     extra={"controller_node": {"stall_at": 0.5}})
+    assert not res.ok
+    assert "controller: no /wt/controller/" in res.message and "command stamped 0.500 s within 1 s" in res.message, \
+        _log(res)
+    assert time.monotonic() - t0 < 60
+
+
+def test_stalled_controller_hold(tmp_path):
+    """(c) on_timeout hold: the 10 stalled control instants are held (counted), the run completes."""
+    res, _ = _launch(None, "hold", 1.5, {"controller.timeout": 0.1, "controller.on_timeout": "hold"},
+                     extra={"controller_node": {"stall_at": 0.5, "stall_until": 0.595}})
+    assert res.ok, _log(res)
+    assert res.stats["controller_node"]["stalled"] == 10
+    assert res.stats["aero_node"]["held_commands"] == 10, res.stats["aero_node"]
+    assert res.stats["generator_node"]["held_commands"] == 10
+    assert any("holding the last command" in l for l in res.logs["aero_node"])
+
+
+def _rosco_reason() -> str:
+    from test.test_control import _rosco_available
+
+    return _rosco_available()
+
+
+def test_rosco_node_lockstep(tmp_path):
+    """(e) ROSCO as controller_node: runs without a DISCON error, same numbers as in process."""
+    reason = _rosco_reason()
+    if reason:
+        pytest.skip(reason)
+    from wt_drivetrain.coupling.controlled import run_controlled
+    from wt_drivetrain.params import load_config
+
+    dur = 3.0
+    res, bag = _launch(tmp_path, "rosco", dur, {"controller.kind": "rosco"})
+    assert res.ok, _log(res)
+    assert not any("aviFAIL" in l for l in res.logs["controller_node"])
+    r = run_controlled(load_config([PAPER_YAML, CONTROLLED], {**STEP_AT, "controller.kind": "rosco",
+                                                              "simulation.duration": dur}))
+    s = _series(bag)
+    js = s["/wt/drivetrain/joint_states"]
+    assert np.isfinite(js).all()
+    w = js[:, 0]
+    assert np.max(np.abs(w - r.rotor_speed)) <= 1e-9 * np.max(np.abs(r.rotor_speed)), \
+        np.max(np.abs(w - r.rotor_speed))
+    p = s["/wt/aero/pitch"]
+    assert np.isfinite(p).all() and p.min() >= 1.5 - 1e-9 and p.max() <= 45.0
+
+
+def test_external_example_controller(tmp_path):
+    """examples/my_controller (its own package, documented topics only) as controller.kind external."""
+    env = _env()
+    env["PYTHONPATH"] = str(REPO / "examples" / "my_controller") + ":" + env.get("PYTHONPATH", "")
+    cmd = [sys.executable, "-m", "my_controller.node", "--ros-args", "-r", "__ns:=/wt",
+           "-p", "use_sim_time:=true"]
+    res, bag = _launch(tmp_path, "external", 3.0, {"controller.kind": "external"}, env=env,
+                       external_controller=cmd)
+    assert res.ok, _log(res)
+    assert "controller_node" not in res.codes and "external_controller" in res.codes
+    n_instants = 300
+    assert res.stats["aero_node"]["commands"] == n_instants and res.stats["aero_node"]["held_commands"] == 0
+    assert res.stats["generator_node"]["commands"] == n_instants
+    s = _series(bag)
+    w = s["/wt/drivetrain/joint_states"][:, 7]
+    assert np.isfinite(w).all() and w.max() < 1.1 * 87.096      # speed held below 110 % of rated
