@@ -23,6 +23,7 @@ import math
 import os
 import signal
 import sys
+import threading
 import time
 from typing import Any, Callable, Sequence
 
@@ -325,15 +326,34 @@ class WtNode:
             except Exception:  # noqa: BLE001 - best effort at shutdown
                 pass
 
-    def close(self) -> None:
+    def close(self, code: int = 0) -> None:
+        """Release ROS resources.  Everything this node owes (published data, a finalised bag) is done
+        by now, so a DDS teardown that hangs (seen rarely under load: the process logged its final
+        counts and never exited) must not keep the process alive: a watchdog ends it with ``code``
+        after ``SHUTDOWN_GRACE_S``, covering ``destroy_node``, ``rclpy.shutdown`` and interpreter exit."""
         import rclpy
 
+        watchdog = threading.Timer(SHUTDOWN_GRACE_S, _force_exit, args=(int(code),))
+        watchdog.daemon = True
+        watchdog.start()
         self.loop.close()
         try:
             self.node.destroy_node()
         finally:
             if rclpy.ok():
                 rclpy.shutdown()
+
+
+#: seconds a node may take to tear down ROS after its work is done (see :meth:`WtNode.close`)
+SHUTDOWN_GRACE_S = 10.0
+
+
+def _force_exit(code: int) -> None:
+    with contextlib.suppress(Exception):
+        sys.stderr.write(f"shutdown did not complete within {SHUTDOWN_GRACE_S:g} s; exiting with {code}\n")
+        sys.stdout.flush()
+        sys.stderr.flush()
+    os._exit(code)
 
 
 def finite(*values: float) -> bool:
@@ -377,8 +397,10 @@ def main_for(cls: type[WtNode], argv: list[str] | None = None) -> int:
         return int(code)
     finally:
         if node is not None:
-            with contextlib.suppress(Exception):
-                node.close()
+            try:
+                node.close(locals().get("code", EXIT_ERROR))
+            except Exception as exc:  # noqa: BLE001 - report, never hide (a bag may be unfinished)
+                print(f"{name}: error during shutdown: {type(exc).__name__}: {exc}", file=sys.stderr, flush=True)
         else:
             with contextlib.suppress(Exception):
                 import rclpy

@@ -234,11 +234,11 @@ class RecorderNode(WtNode):
             self.log.warning(f"lost messages (gaps in the per-step stamps): "
                              + ", ".join(f"{t} {c}" for t, c in sorted(self.gaps.items())))
 
-    def close(self) -> None:
+    def close(self, code: int = 0) -> None:
         try:
             self._finish()
         finally:
-            super().close()
+            super().close(code)
 
 
 def main(argv=None) -> int:
