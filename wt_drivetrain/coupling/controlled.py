@@ -3,7 +3,8 @@
 The physics are the solver's kernels (:mod:`.solver`): ``aero_step_kernel``, ``generator_step_kernel``
 (converter torque mode takes the torque command), ``drivetrain_step_kernel``, plus
 :func:`~wt_drivetrain.control.actuator.pitch_actuator_kernel` in the aero path.  One control interval
-(N = ``controller.period / simulation.step`` coupling steps, commands held) is one compiled numba loop;
+(N = ``controller.period / simulation.step`` coupling steps, commands held) is one call of the solver's
+compiled loop :func:`~wt_drivetrain.coupling.solver.coupled_steps` (with the pitch actuator on);
 the controller (a Python object with ``update(ControllerInput) -> ControllerOutput``) is called between
 intervals with the measurements at the interval start, and its commands act from that instant (the lockstep
 rule of docs/control.md: the step at a control instant uses the command stamped for it).
@@ -27,43 +28,15 @@ import math
 import time
 from dataclasses import dataclass, field
 
-import numba
 import numpy as np
 from scipy.optimize import brentq
 
 from ..aero.component import aero_step_kernel
-from ..control.actuator import pitch_actuator_kernel
-from ..drivetrain.component import drivetrain_step_kernel
-from ..generator.models import generator_step_kernel
 from ..params import Config, ConfigError
 from .contract import ControllerInput, ControllerOutput
+from .solver import check_step, coupled_steps
 
 RPM = 2.0 * math.pi / 60.0
-
-
-@numba.njit(cache=True)
-def control_interval(n, k0, dt, x, gen_state, act_state, pitch_cmd, torque_cmd, Ad, b_aero, b_gen,
-                     aero_args, gen_args, act_args, out_x, out_aero, out_gen, out_pitch):
-    """``n`` coupled steps from step index ``k0`` (t = (k0 + j) dt) with the commands held.
-
-    Row j of the outputs: state at t_j (out_x), and aero (torque, thrust, wind, Cp, TSR), generator torque
-    (+ motoring) and actuator pitch [deg] held over [t_j, t_j + dt].
-    """
-    for j in range(n):
-        t = (k0 + j) * dt
-        for i in range(16):
-            out_x[j, i] = x[i]
-        pitch = pitch_actuator_kernel(act_state, pitch_cmd, dt, *act_args)
-        ta, thrust, wind, cp, tsr = aero_step_kernel(t, x[8], x[0], pitch, *aero_args)
-        tg = generator_step_kernel(gen_state, t, dt, x[15], torque_cmd, *gen_args)
-        out_aero[j, 0] = ta
-        out_aero[j, 1] = thrust
-        out_aero[j, 2] = wind
-        out_aero[j, 3] = cp
-        out_aero[j, 4] = tsr
-        out_gen[j] = tg
-        out_pitch[j] = pitch
-        drivetrain_step_kernel(x, Ad, b_aero, b_gen, ta, tg)
 
 
 @dataclass
@@ -139,7 +112,7 @@ class ControlledSimulation:
         from ..aero.component import AeroComponent
         from ..aero.surface import build_surface
         from ..drivetrain import DrivetrainComponent
-        from .solver import check_duration, check_step
+        from .solver import check_duration
 
         self.config = config
         c = config.controller
@@ -293,10 +266,9 @@ class ControlledSimulation:
             tc[c] = t
             cmd[c] = (pitch_cmd, torque_cmd)
             steps = min(N, n - k)
-            out_gs[k] = gs
-            control_interval(steps, k, dt, x, gs, self.act_state, pitch_cmd, torque_cmd, Ad, b_aero, b_gen,
-                             aero_args, gen_args, self.act_args, out_x[k:k + steps],
-                             out_aero[k:k + steps], out_gen[k:k + steps], out_pitch[k:k + steps])
+            coupled_steps(steps, k, dt, 0.0, 1.0, 1.0, x, gs, self.act_state, pitch_cmd, torque_cmd, True,
+                          Ad, b_aero, b_gen, aero_args, gen_args, self.act_args, out_x[k:k + steps],
+                          out_aero[k:k + steps], out_gen[k:k + steps], out_gs[k:k + steps], out_pitch[k:k + steps])
             k += steps
             c += 1
         wall = time.perf_counter() - wall

@@ -35,6 +35,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from ..aero.component import aero_step_kernel
+from ..control.actuator import pitch_actuator_args, pitch_actuator_kernel
 from ..drivetrain.component import drivetrain_step_kernel
 from ..generator.models import generator_electrical_kernel, generator_step_kernel
 from ..params import Config, ConfigError
@@ -47,33 +48,41 @@ class StepSizeWarning(UserWarning):
 
 
 @numba.njit(cache=True)
-def _fused_loop(n, t0, dt, ref_speed, s_hub, s_gen, pitch, x, gen_state,
-                Ad, b_aero, b_gen, aero_args, gen_args, out_x, out_aero, out_gen, out_gen_state):
-    """``n`` coupled steps; row k of the outputs holds the state at t_k and the torques held over
-    [t_k, t_k + dt]; row n the final state."""
-    nan = math.nan
-    for k in range(n):
-        t = t0 + k * dt
+def coupled_steps(n, k0, dt, ref_speed, s_hub, s_gen, x, gen_state, act_state, pitch_cmd, torque_cmd, actuated,
+                  Ad, b_aero, b_gen, aero_args, gen_args, act_args, out_x, out_aero, out_gen, out_gen_state,
+                  out_pitch):
+    """``n`` coupled steps from step index ``k0`` (t = (k0 + j) dt) with the commands held: the one
+    compiled loop of the in-process solver and of the closed-loop runner (coupling.controlled).
+
+    Per step (the contract's Jacobi exchange, all from the state at t): pitch = actuator output
+    (``actuated``) or ``pitch_cmd`` [deg]; aero torque; generator torque (``torque_cmd`` [N*m] braking,
+    NaN = none); then the drive train advances exactly.  Row j of the outputs: state at t_j (``out_x``,
+    ``out_gen_state``) and the aero (torque, thrust, wind, Cp, TSR), generator torque and pitch held over
+    [t_j, t_j + dt].  ``ref_speed`` [rad/s]: the paper variant's nominal rotation (0 for kinematic).
+    """
+    for j in range(n):
+        t = (k0 + j) * dt
+        for i in range(16):
+            out_x[j, i] = x[i]
+        for i in range(gen_state.shape[0]):
+            out_gen_state[j, i] = gen_state[i]
+        if actuated:
+            pitch = pitch_actuator_kernel(act_state, pitch_cmd, dt, *act_args)
+        else:
+            pitch = pitch_cmd
         hub_speed = x[8] + ref_speed * s_hub
         hub_angle = x[0] + ref_speed * s_hub * t
         gen_speed = x[15] + ref_speed * s_gen
-        for i in range(16):
-            out_x[k, i] = x[i]
-        for i in range(4):
-            out_gen_state[k, i] = gen_state[i]
         ta, thrust, wind, cp, tsr = aero_step_kernel(t, hub_speed, hub_angle, pitch, *aero_args)
-        tg = generator_step_kernel(gen_state, t, dt, gen_speed, nan, *gen_args)
-        out_aero[k, 0] = ta
-        out_aero[k, 1] = thrust
-        out_aero[k, 2] = wind
-        out_aero[k, 3] = cp
-        out_aero[k, 4] = tsr
-        out_gen[k] = tg
+        tg = generator_step_kernel(gen_state, t, dt, gen_speed, torque_cmd, *gen_args)
+        out_aero[j, 0] = ta
+        out_aero[j, 1] = thrust
+        out_aero[j, 2] = wind
+        out_aero[j, 3] = cp
+        out_aero[j, 4] = tsr
+        out_gen[j] = tg
+        out_pitch[j] = pitch
         drivetrain_step_kernel(x, Ad, b_aero, b_gen, ta, tg)
-    for i in range(16):
-        out_x[n, i] = x[i]
-    for i in range(4):
-        out_gen_state[n, i] = gen_state[i]
 
 
 @numba.njit(cache=True)
@@ -384,15 +393,19 @@ class Simulation:
         t_wall = time.perf_counter()
         if method == "fused":
             aero_args, gen_args = self.aero.kernel_args(), self.generator.kernel_args()
-            chunks = _chunks(n, progress)
+            act_state, act_args = np.array([self.pitch, 0.0]), pitch_actuator_args(self.config.pitch_actuator)
+            out_pitch = np.empty(n + 1)
             done = 0
+            chunks = _chunks(n, progress)
             for m, bar in chunks:
-                _fused_loop(m, done * dt, dt, self.ref_speed, s_hub, s_gen, self.pitch, x, gen_state, Ad, b_aero,
-                            b_gen, aero_args, gen_args, out_x[done:done + m + 1],
-                            out_aero[done:done + m], out_gen[done:done + m], out_gs[done:done + m + 1])
+                coupled_steps(m, done, dt, self.ref_speed, s_hub, s_gen, x, gen_state, act_state, self.pitch,
+                              math.nan, False, Ad, b_aero, b_gen, aero_args, gen_args, act_args,
+                              out_x[done:done + m], out_aero[done:done + m], out_gen[done:done + m],
+                              out_gs[done:done + m], out_pitch[done:done + m])
                 done += m
                 if bar is not None:
                     bar.update(m)
+            out_x[n], out_gs[n] = x, gen_state
             if progress and chunks:
                 chunks[-1][1].close()
         elif method == "stepwise":
