@@ -45,6 +45,14 @@ def test_fused_and_stepwise_paths_identical():
     np.testing.assert_array_equal(a.generator_torque, b.generator_torque)
 
 
+def test_progress_bar_chunking_does_not_change_the_numbers():
+    c = cfg(**{"wind.kind": "turbulent"})
+    a = Simulation(c, 12.0).run(progress=False)
+    b = Simulation(c, 12.0).run(progress=True)   # run in pieces of 5000 steps
+    np.testing.assert_array_equal(a.speed, b.speed)
+    np.testing.assert_array_equal(a.loads, b.loads)
+
+
 def _energy(model, x):
     phi, phid = x[..., :8], x[..., 8:]
     J, C = np.asarray(model.J), np.asarray(model.C)
