@@ -14,6 +14,19 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 
+NOTES = [
+    "- Machine load matters: the ROS figures (round trip, lockstep steps/s) are from the same run and "
+    "drop by up to half when other processes share the 2 cores.",
+    "- Speed-up over `solve_ivp` at equal accuracy is below the 50x the issue hoped for. At the accuracy "
+    "of the fixed-step scheme (about 1e-3 of the dynamic range, set by the first-order torque exchange "
+    "that the ROS lockstep uses too) scipy's Radau with step-size control takes large steps, because the "
+    "excitation is smooth; the gap grows with excitation bandwidth (turbulence, shear, tower shadow: "
+    "about 13x) and with the accuracy asked of the reference. The fixed step is what makes the "
+    "simulation real-time capable, deterministic and identical to the distributed ROS run.",
+    "- The surface build is paid once per rotor/polar/solver version: later processes read it from "
+    "the disk cache (`~/.cache/wt_drivetrain`).",
+]
+
 
 def machine() -> str:
     import os
@@ -66,6 +79,7 @@ def main(argv: list[str] | None = None) -> int:
         "|---|---|---|---|---|",
     ]
     lines += [f"| {t} | {r['name']} | {r['value']:.4g} | {r['unit']} | {r.get('note', '')} |" for t, r in rows]
+    lines += ["", "## Notes", "", *NOTES]
     if failed:
         lines += ["", "Failed: " + ", ".join(failed)]
     if a.out:
