@@ -1,5 +1,5 @@
 """ros2 launch wt_drivetrain wt_drivetrain.launch.py [config:=...] [mode:=lockstep|realtime] [record:=FILE.mcap]
-    [controller:=auto|true|false]
+    [split_size:=MiB] [split_duration:=S] [controller:=auto|true|false]
 
 The same system as ``wt-drivetrain launch``: one process per node, the same parameter file(s) for all,
 the run ends when the drivetrain exits (on completion, or when a peer died: timeout).  ``config`` may be a
@@ -42,7 +42,10 @@ def _nodes(context):
     nodes = []
     if record:
         nodes.append(Node(package="wt_drivetrain", executable="recorder_node", name="recorder_node", output="screen",
-                          parameters=[*files, common, {"output": record}]))
+                          parameters=[*files, common, {
+                              "output": record,
+                              "split_size": float(context.launch_configurations["split_size"]),
+                              "split_duration": float(context.launch_configurations["split_duration"])}]))
     want = ctrl == "true" or (ctrl == "auto" and _controller_kind(files) in ("reference", "rosco"))
     exes = EXES[:1] + (("controller_node",) if want else ()) + EXES[1:]
     nodes += [Node(package="wt_drivetrain", executable=exe, name=exe, output="screen", parameters=[*files, common])
@@ -59,6 +62,10 @@ def generate_launch_description():
                               description="parameter file(s), comma-separated"),
         DeclareLaunchArgument("mode", default_value="lockstep", description="lockstep | realtime"),
         DeclareLaunchArgument("record", default_value="", description="MCAP file to record to ('' = none)"),
+        DeclareLaunchArgument("split_size", default_value="0",
+                              description="with record: new file <stem>_N.mcap every that many MiB (0 = off)"),
+        DeclareLaunchArgument("split_duration", default_value="0",
+                              description="with record: new file <stem>_N.mcap every that many s of sim time (0 = off)"),
         DeclareLaunchArgument("namespace", default_value="/wt"),
         DeclareLaunchArgument("controller", default_value="auto", description="auto | true | false"),
         OpaqueFunction(function=_nodes),

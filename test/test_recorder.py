@@ -131,3 +131,66 @@ def test_sigkill_analyze_recovers_all_but_last_chunk(tmp_path):
     # what was recovered is every step in order, nothing missing in between
     stamps = [x.log_time_ns for x in msgs if x.topic == js]
     assert stamps == [k * 1_000_000 for k in range(got)]
+
+
+def test_split_by_duration_complete_files_nothing_lost_or_duplicated(tmp_path, ros_env):
+    """3 s lockstep run with split_duration 1 s: run_0/1/2.mcap, each complete on its own (summary,
+    config), split between complete steps, per-topic counts summed over the files = published."""
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+
+    bag = tmp_path / "run.mcap"
+    res = Launcher([PAPER_YAML], duration=3.0, record=bag, env=ros_env, quiet=True, timeout=5.0,
+                   split_duration=1.0).run()
+    assert res.ok, (res.message, res.logs.get("recorder_node", [])[-10:])
+    files = [tmp_path / f"run_{i}.mcap" for i in range(3)]
+    assert res.bag_files == files and not bag.exists()
+    pub = published_counts(res)
+    total: dict[str, int] = {}
+    infos = []
+    steps_of: list[dict[str, list[int]]] = []
+    for i, f in enumerate(files):
+        with open(f, "rb") as fh:
+            summary = make_reader(fh).get_summary()
+        assert summary is not None and summary.statistics is not None and summary.chunk_indexes, f
+        meta = bags.read_metadata(f)
+        assert meta["split_index"] == str(i) and "simulation" in meta["config_yaml"], sorted(meta)
+        inf = bags.info(f)
+        assert inf.report.complete, inf.report.describe()
+        infos.append(inf)
+        with AnyReader([f]) as reader:              # independent reader: every file on its own
+            ks: dict[str, list[int]] = {}
+            for conn, t, _raw in reader.messages():
+                total[conn.topic] = total.get(conn.topic, 0) + 1
+                ks.setdefault(conn.topic, []).append((t + 500_000) // 1_000_000)
+        steps_of.append(ks)
+    # nothing lost or duplicated, per topic
+    for key in PER_STEP:
+        topic = schema.topic_name(key)
+        assert total.get(topic) == pub[topic], (topic, total.get(topic), pub[topic])
+    assert total == res.recorded
+    # split between complete steps: file i holds steps [1000 i, 1000 (i+1)) of every per-step topic,
+    # the last step (t = 3 s, drive-train outputs and /clock) stays in the last file
+    for i, ks in enumerate(steps_of):
+        for key in PER_STEP:
+            topic = schema.topic_name(key)
+            last = 3000 if i == 2 and key in ("joint_states", "torsion", "loads", "clock") else 1000 * (i + 1) - 1
+            assert ks[topic] == list(range(1000 * i, last + 1)), (i, topic, ks[topic][:3], ks[topic][-3:])
+    # time ranges contiguous, no overlap
+    for a, b in zip(infos, infos[1:]):
+        assert a.end_ns < b.start_ns and b.start_ns - a.end_ns == 1_000_000, (a.end_ns, b.start_ns)
+    assert infos[0].start_ns == 0 and infos[-1].end_ns == 3_000_000_000
+
+
+def test_split_bad_value_exit_2(tmp_path, ros_env):
+    out = subprocess.run([CLI, "launch", str(PAPER_YAML), "--record", str(tmp_path / "x.mcap"),
+                          "--split-duration", "-1"], capture_output=True, text=True, timeout=60, env=ros_env)
+    assert out.returncode == 2, (out.returncode, out.stderr)
+    assert "--split-duration -1.0 s: out of range, allowed >= 0 [s]" in out.stderr, out.stderr
+    # the node itself validates too (ros2 run / launch file)
+    out = subprocess.run([sys.executable, "-m", "wt_drivetrain.nodes.recorder", "--ros-args", "--params-file",
+                          str(PAPER_YAML), "-p", f"output:={tmp_path / 'y.mcap'}", "-p", "split_size:=-2.0"],
+                         capture_output=True, text=True, timeout=60, env=ros_env)
+    assert out.returncode == 2, (out.returncode, out.stderr)
+    assert "split_size = -2.0 MiB: out of range, allowed >= 0 [MiB]" in out.stderr, out.stderr
+    assert not list(tmp_path.iterdir())

@@ -68,6 +68,9 @@ class LaunchResult:
     #: per topic, messages published (the nodes' ``PUBLISHED`` lines) and recorded (``RECORDED``)
     published: dict[str, int] = field(default_factory=dict)
     recorded: dict[str, int] = field(default_factory=dict)
+    #: the MCAP file(s) the recorder wrote (its ``BAG-FILES`` line): ``[bag]``, or ``<stem>_0.mcap``,
+    #: ``<stem>_1.mcap``, ... with ``split_size`` / ``split_duration``
+    bag_files: list[Path] = field(default_factory=list)
 
     @property
     def lost(self) -> dict[str, int]:
@@ -140,8 +143,10 @@ class Launcher:
                  real_time_factor: float = 1.0, record: Path | None = None, namespace: str = "/wt",
                  overrides: dict | None = None, timeout: float = 10.0, env: dict[str, str] | None = None,
                  out: IO[str] | None = None, extra: dict[str, dict] | None = None, quiet: bool = False,
-                 controller: bool | None = None, external_controller: Sequence[str] | None = None):
-        """``controller``: start our controller_node (None = when ``controller.kind`` is reference/rosco);
+                 controller: bool | None = None, external_controller: Sequence[str] | None = None,
+                 split_size: float = 0.0, split_duration: float = 0.0):
+        """``split_size`` [MiB] / ``split_duration`` [s sim time]: the recorder's split limits (0 = off);
+        ``controller``: start our controller_node (None = when ``controller.kind`` is reference/rosco);
         ``external_controller``: a command (argv) started with the same environment and supervised as
         ``external_controller`` (its death before the end fails the run; it gets SIGINT when the run is done)."""
         self.configs = [Path(c).resolve() for c in configs]
@@ -172,6 +177,10 @@ class Launcher:
             settings = dict(common)
             if n == "recorder_node":
                 settings["output"] = str(self.record)
+                if split_size:
+                    settings["split_size"] = float(split_size)
+                if split_duration:
+                    settings["split_duration"] = float(split_duration)
             settings.update((extra or {}).get(n, {}))
             self.nodes.append(NodeProcess(n, node_argv(n, self.configs, settings,
                                                        settings_file=Path(self._tmp.name) / f"{n}.yaml")))
@@ -301,6 +310,8 @@ class Launcher:
                     result.published.update({k: int(v) for k, v in _kv(line, "PUBLISHED").items()})
                 elif "]: RECORDED " in line:
                     result.recorded = {k: int(v) for k, v in _kv(line, "]: RECORDED ").items() if k.startswith("/")}
+                elif "]: BAG-FILES " in line:
+                    result.bag_files = [Path(p) for p in line.split("]: BAG-FILES ", 1)[1].split()]
         return result
 
 
@@ -353,7 +364,9 @@ def summary_text(res: LaunchResult) -> str:
         rows.append("counters: " + "; ".join(counters))
     if res.bag is not None:
         lost = {t: c for t, c in res.lost.items() if c}
-        rows.append(f"bag: {res.bag}" + (f" ({sum(res.recorded.values())} messages recorded; "
+        split = len(res.bag_files) > 1 or (res.bag_files and res.bag_files[0] != res.bag)
+        files = f" split into {len(res.bag_files)} files {', '.join(p.name for p in res.bag_files)}" if split else ""
+        rows.append(f"bag: {res.bag}{files}" + (f" ({sum(res.recorded.values())} messages recorded; "
                                           + ("nothing lost" if not lost else
                                              "LOST " + ", ".join(f"{t} {c}" for t, c in sorted(lost.items())))
                                           + ")" if res.recorded else ""))

@@ -1,4 +1,5 @@
-"""``wt-drivetrain launch CONFIG... [--duration S] [--realtime] [--record FILE.mcap] [--controller-command CMD]``:
+"""``wt-drivetrain launch CONFIG... [--duration S] [--realtime] [--record FILE.mcap [--split-size MiB]
+[--split-duration S]] [--controller-command CMD]``:
 the ROS system (with controller_node when ``controller.kind`` is reference/rosco)."""
 from __future__ import annotations
 
@@ -19,6 +20,12 @@ def register(sub) -> argparse.ArgumentParser:
     p.add_argument("--rate", "--real-time-factor", dest="rtf", type=float, default=1.0,
                    help="real-time factor in --realtime mode (default 1)")
     p.add_argument("--record", type=str, default=None, metavar="FILE.mcap", help="record all topics to an MCAP bag")
+    p.add_argument("--split-size", type=float, default=0.0, metavar="MiB",
+                   help="with --record: start a new file <stem>_1.mcap, ... once one reaches this size "
+                        "(at the next complete step; files <stem>_0.mcap, <stem>_1.mcap, ...; default 0 = off)")
+    p.add_argument("--split-duration", type=float, default=0.0, metavar="S",
+                   help="with --record: one file per S seconds of sim time (split between complete steps; "
+                        "files <stem>_0.mcap, <stem>_1.mcap, ...; default 0 = off)")
     p.add_argument("--namespace", default="/wt", help="topic namespace (default /wt)")
     p.add_argument("--timeout", type=float, default=10.0,
                    help="wall seconds a node waits for a missing peer input before stopping the run")
@@ -51,6 +58,14 @@ def run(args) -> int:
         raise UsageError(f"--rate {args.rtf!r}: must be > 0")
     if not args.timeout > 0:
         raise UsageError(f"--timeout {args.timeout!r}: must be > 0")
+    import math
+
+    for opt, value, unit, what in (("--split-size", args.split_size, "MiB", "size"),
+                                   ("--split-duration", args.split_duration, "s", "duration")):
+        if not (math.isfinite(value) and value >= 0):
+            raise UsageError(f"{opt} {value!r} {unit}: out of range, allowed >= 0 [{unit}] (0 = no split by {what})")
+        if value and not args.record:
+            raise UsageError(f"{opt} {value!r} {unit}: needs --record FILE.mcap")
     overrides = {}
     import yaml
 
@@ -62,21 +77,26 @@ def run(args) -> int:
                         record=record, namespace=args.namespace, overrides=overrides, timeout=args.timeout,
                         quiet=args.quiet,
                         controller=False if (args.no_controller or args.controller_command) else None,
-                        external_controller=shlex.split(args.controller_command) if args.controller_command else None)
+                        external_controller=shlex.split(args.controller_command) if args.controller_command else None,
+                        split_size=args.split_size, split_duration=args.split_duration)
     res = launcher.run()
     if args.json:
         print(json.dumps({"ok": res.ok, "message": res.message, "codes": res.codes, "wall_s": res.wall_s,
                           "steps": res.steps, "run_wall_s": res.run_wall_s, "steps_per_s": res.steps_per_s,
-                          "domain_id": res.domain_id, "bag": str(res.bag) if res.bag else None}, indent=2))
+                          "domain_id": res.domain_id, "bag": str(res.bag) if res.bag else None,
+                          "bag_files": [str(p) for p in res.bag_files]}, indent=2))
     else:
         print(summary_text(res))
     if res.ok and record is not None:
         from .. import bags
 
         try:
-            inf = bags.info(record)
-            print(f"recorded {sum(c for _t, c in inf.topics.values())} messages on {len(inf.topics)} topics, "
-                  f"{inf.duration_s:.3f} s", file=sys.stderr if args.json else sys.stdout)
+            infos = [bags.info(p) for p in (res.bag_files or [record])]
+            topics = {t for inf in infos for t in inf.topics}
+            n = sum(c for inf in infos for _t, c in inf.topics.values())
+            span = (max(i.end_ns for i in infos) - min(i.start_ns for i in infos)) / 1e9
+            print(f"recorded {n} messages on {len(topics)} topics, {span:.3f} s"
+                  + (f" in {len(infos)} files" if len(infos) > 1 else ""), file=sys.stderr if args.json else sys.stdout)
         except bags.BagError as exc:
             print(f"warning: {exc}", file=sys.stderr)
             return 1

@@ -8,6 +8,9 @@ Channel metadata carries the offered QoS.  Parameters:
 * ``output`` (required): the ``.mcap`` path;
 * ``topics``: regular expressions of topic names to record (default: all of ours, ``schema.TOPICS``);
   matching foreign topics are discovered from the graph once a second;
+* ``split_size`` [MiB] / ``split_duration`` [s of sim time] (default 0 = off): split the bag into
+  ``<stem>_0.mcap``, ``<stem>_1.mcap``, ... (see :meth:`RecorderNode._check_split`); each file is
+  finalised on its own (summary, statistics, metadata with ``config_yaml`` and ``split_index``);
 * ``ack_every`` (default 20): in lockstep with ``record:=true`` the recorder acknowledges the last
   step it has completely recorded on ``recorder/ack`` every that many steps; the drivetrain never
   runs more than its ``window`` ahead, so with reliable, deep queues nothing can be dropped;
@@ -22,9 +25,13 @@ readable (``wt-drivetrain analyze`` / ``bags.read_messages`` recover them).
 """
 from __future__ import annotations
 
+import math
+import os
 import re
 import sys
 import time
+from collections import defaultdict
+from pathlib import Path
 
 from .. import schema
 from ._base import EXIT_OK, Stop, WtNode, main_for, message_class, qos_yaml_of, stamp_ns_of_cdr, step_qos
@@ -32,6 +39,26 @@ from ._base import EXIT_OK, Stop, WtNode, main_for, message_class, qos_yaml_of, 
 #: topic keys published once per coupling step, by who publishes them
 DRIVETRAIN_KEYS = ("joint_states", "torsion", "loads")
 RESPONDER_KEYS = ("aero_wrench", "wind", "generator_wrench", "electrical")
+#: wall seconds a split waits after the every-step topics are complete up to the boundary, so that
+#: the other topics (diagnostics, controller commands) stamped before it still reach the old file
+SPLIT_GRACE_S = 0.2
+
+
+def split_path(output: str | Path, index: int) -> Path:
+    """File ``index`` of a split recording to ``output``: ``run.mcap`` -> ``run_0.mcap``, ``run_1.mcap``, ..."""
+    out = Path(output)
+    return out.with_name(f"{out.stem}_{index}{out.suffix or '.mcap'}")
+
+
+def _split_setting(name: str, value, unit: str, what: str) -> float:
+    """A split limit: a finite number >= 0 (0 = off); ValueError with the CLI's wording otherwise."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        v = float("nan")
+    if not (math.isfinite(v) and v >= 0) or isinstance(value, bool):
+        raise ValueError(f"{name} = {value!r} {unit}: out of range, allowed >= 0 [{unit}] (0 = no split by {what})")
+    return v
 
 
 class RecorderNode(WtNode):
@@ -56,13 +83,32 @@ class RecorderNode(WtNode):
         self.batch = float(self.param("batch_s", 0.004))
         self.every = int(self.param("clock_every", 1))
         compression = str(self.param("compression", "zstd"))
+        self.split_size = _split_setting("split_size", self.param("split_size", 0.0), "MiB", "size")
+        self.split_duration = _split_setting("split_duration", self.param("split_duration", 0.0), "s", "duration")
         from ..params import config_to_yaml
 
-        # the run's configuration travels with the bag: `wt-drivetrain analyze --report` needs no --config
-        self.writer = BagWriter(out, compression=compression, metadata={
+        # the run's configuration travels with the bag (every file of a split one):
+        # `wt-drivetrain analyze --report` needs no --config
+        self._BagWriter = BagWriter
+        self.compression = compression
+        self.metadata = {
             "source": "wt_drivetrain recorder_node", "mode": self.mode, "namespace": self.namespace,
-            "step_s": repr(self.dt), "steps": str(self.n_steps), "config_yaml": config_to_yaml(self.config)})
+            "step_s": repr(self.dt), "steps": str(self.n_steps), "config_yaml": config_to_yaml(self.config)}
         self.path = out
+        self.split = self.split_size > 0 or self.split_duration > 0
+        self.split_steps = max(1, round(self.split_duration / self.dt)) if self.split_duration > 0 else 0
+        self.split_bytes = int(self.split_size * 1024 * 1024)
+        self.files: list[str] = []
+        self.closed_counts: dict[str, int] = defaultdict(int)
+        self.pending: list[tuple] = []          # (topic, type, data, t_ns, k) at/after the current file's end
+        self.start_k = 0                        # first step of the current file
+        self.end_k = self._next_end(0)          # first step of the next file (None: no split ahead)
+        self.max_k = -1                         # newest step written to the current file
+        self.size_hit = False
+        self.ready_since: float | None = None
+        self.late = 0                           # messages stamped before the current file's start
+        self.writer = None
+        self._open()
         self.qos = step_qos()
         self.qos_text = qos_yaml_of(self.qos)
         self.subscribed: set[str] = set()
@@ -100,6 +146,9 @@ class RecorderNode(WtNode):
             return
         self.subscribed.add(name)
         w = self.writer
+        split = self.split
+        pending = self.pending
+        put = self._put
         qos_text = self.qos_text
         last_k = self.last_k
         dt_ns = self.dt_ns
@@ -113,8 +162,13 @@ class RecorderNode(WtNode):
             t_ns = stamp_ns_of_cdr(data)
             if t_ns is None:
                 t_ns = self.sim_ns
-            w.write_raw(_name, _type, data, t_ns, t_ns, qos_text)
             k = (t_ns + dt_ns // 2) // dt_ns
+            if not split:
+                w.write_raw(_name, _type, data, t_ns, t_ns, qos_text)
+            elif self.end_k is None or k < self.end_k:
+                put(_name, _type, data, t_ns, k)
+            else:                   # belongs to the next file: kept until the current one is complete
+                pending.append((_name, _type, data, t_ns, k))
             prev = last_k.get(_name, -1)
             if k > prev:
                 last_k[_name] = k
@@ -127,6 +181,103 @@ class RecorderNode(WtNode):
                 self.sim_ns = t_ns
 
         self.loop.add(name, message_class(msg_type), on_msg, self.qos, raw=True)
+
+    # split -------------------------------------------------------------------------------------
+    def _next_end(self, start_k: int) -> int | None:
+        """End step (exclusive) of a file starting at ``start_k`` by duration; the last step of the run
+        never opens a file of its own (None: no split by duration ahead)."""
+        if not self.split_steps:
+            return None
+        end = start_k + self.split_steps
+        return end if end < self.n_steps else None
+
+    def _open(self) -> None:
+        path = split_path(self.path, len(self.files)) if self.split else Path(self.path)
+        meta = dict(self.metadata)
+        if self.split:
+            meta["split_index"] = str(len(self.files))
+        self.writer = self._BagWriter(path, compression=self.compression, metadata=meta)
+        self.files.append(str(path))
+
+    def _put(self, topic: str, msg_type: str, data, t_ns: int, k: int) -> None:
+        if self.writer is None:
+            self._open()
+        if k < self.start_k:
+            self.late += 1
+        self.writer.write_raw(topic, msg_type, data, t_ns, t_ns, self.qos_text)
+        if k > self.max_k:
+            self.max_k = k
+
+    def _complete_before(self, end: int) -> bool:
+        """Every every-step topic has delivered all its messages stamped before step ``end``."""
+        lk, every = self.last_k, self.every
+        for t, f in self.final.items():
+            need = min(((end - 1) // every) * every if t == "/clock" else end - 1, f)
+            if lk.get(t, -1) < need:
+                return False
+        return True
+
+    def _check_split(self, now: float) -> None:
+        """Split between complete steps: a file ends before step ``end_k`` (a multiple of
+        ``split_duration``, or the step after the newest written once the file reached ``split_size``);
+        messages stamped at/after it wait in memory; once every every-step topic is complete up to
+        ``end_k`` (and :data:`SPLIT_GRACE_S` passed) the file is finalised and the next one begins."""
+        if self.split_bytes and not self.size_hit and self.writer is not None:
+            try:
+                size = os.path.getsize(self.writer.path)
+            except OSError:
+                size = 0
+            if size >= self.split_bytes:
+                self.size_hit = True
+                end = self.max_k + 1
+                if end < self.n_steps and (self.end_k is None or end < self.end_k):
+                    self.end_k = end
+        if self.end_k is None:
+            return
+        if not self._complete_before(self.end_k):
+            self.ready_since = None
+            return
+        if self.ready_since is None:
+            self.ready_since = now
+        if now - self.ready_since >= SPLIT_GRACE_S:
+            self._rollover()
+
+    def _close_writer(self) -> None:
+        w = self.writer
+        if w is None:
+            return
+        self.writer = None
+        w.close()
+        for t, c in w.counts.items():
+            self.closed_counts[t] += c
+        if self.split:
+            self.log.info(f"split: {w.path} complete ({sum(w.counts.values())} messages, "
+                          f"t {self.start_k * self.dt:.6f}..{self.max_k * self.dt:.6f} s)")
+
+    def _rollover(self) -> None:
+        """Finalise the current file; the next one starts at ``end_k`` (opened on its first message)."""
+        self._close_writer()
+        self.start_k = self.end_k
+        self.end_k = self._next_end(self.start_k)
+        self.max_k = -1
+        self.size_hit = False
+        self.ready_since = None
+        pend = self.pending[:]
+        del self.pending[:]                     # the same list object (captured by the callbacks)
+        end = self.end_k
+        for m in pend:
+            if end is None or m[4] < end:
+                self._put(*m)
+            else:
+                self.pending.append(m)
+
+    def counts(self) -> dict[str, int]:
+        """Messages written so far per topic (all files)."""
+        out = dict(self.closed_counts)
+        if self.writer is not None:
+            for t, c in self.writer.counts.items():
+                out[t] = out.get(t, 0) + c
+        return out
 
     def _scan(self) -> None:
         """Subscribe to foreign topics matching ``topics`` (once a second)."""
@@ -167,7 +318,9 @@ class RecorderNode(WtNode):
                 now = time.monotonic()
                 if got:
                     last_progress = now
-                    self.stats["messages"] = sum(self.writer.counts.values())
+                    self.stats["messages"] = sum(self.counts().values()) + len(self.pending)
+                if self.split:
+                    self._check_split(now)
                 if self.record and self.mode == "lockstep":
                     k = self._ack_k()
                     if k >= self.acked + self.ack_every or (k >= self.n_steps and k > self.acked):
@@ -205,7 +358,7 @@ class RecorderNode(WtNode):
         return EXIT_OK
 
     def _step_messages(self) -> int:
-        return sum(c for t, c in self.writer.counts.items() if t != "/diagnostics")
+        return sum(c for t, c in self.counts().items() if t != "/diagnostics") + len(self.pending)
 
     def _drain(self, quiet_s: float = 0.3, max_s: float = 2.0) -> None:
         """Record what the publishers have sent until no per-step message came for ``quiet_s``
@@ -226,10 +379,19 @@ class RecorderNode(WtNode):
         if getattr(self, "_finished", False):
             return
         self._finished = True
-        self.writer.close()
-        counts = " ".join(f"{t}={c}" for t, c in sorted(self.writer.counts.items()))
-        self.log.info(f"RECORDED {sum(self.writer.counts.values())} messages to {self.path}: {counts} "
+        while self.pending:                     # stopped (or done) with messages for later files
+            if self.end_k is None:
+                self.end_k = max(self.start_k, self.max_k + 1)
+            self._rollover()
+        self._close_writer()
+        total = self.counts()
+        counts = " ".join(f"{t}={c}" for t, c in sorted(total.items()))
+        self.log.info(f"RECORDED {sum(total.values())} messages to {self.path}: {counts} "
                       f"cpu_s={time.process_time():.3f} drops={self.drops}")
+        self.log.info("BAG-FILES " + " ".join(self.files))
+        if self.late:
+            self.log.warning(f"split: {self.late} messages stamped before the start of the file they went to "
+                             f"(arrived after the previous file was finalised)")
         if self.drops:
             self.log.warning(f"lost messages (gaps in the per-step stamps): "
                              + ", ".join(f"{t} {c}" for t, c in sorted(self.gaps.items())))
