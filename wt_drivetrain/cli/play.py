@@ -38,7 +38,7 @@ def run(args) -> int:
             "-p", f"loop:={'true' if args.loop else 'false'}", "-p", f"wait_for_subscribers:={float(args.wait)!r}"]
     if args.topics:
         argv += ["-p", "topics:=[" + ",".join(f"'{t}'" for t in args.topics) + "]"]
-    code = main_for(PlayerNode, argv)
+    code = main_for(PlayerNode, argv, hard_exit=False)
     if code == 2:
         return 2
     return code

@@ -326,6 +326,13 @@ class WtNode:
             except Exception:  # noqa: BLE001 - best effort at shutdown
                 pass
 
+    def release(self, code: int = 0) -> None:
+        """Finish everything the node owes before the process may end (no ROS teardown): every
+        publisher's samples are acknowledged by its reliable readers (bounded wait), whichever way the
+        run ended (completion, SIGINT, error).  Subclasses extend it (the recorder finalises its bag)."""
+        with contextlib.suppress(Exception):
+            self.linger(list(self.node.publishers), RELEASE_LINGER_S)
+
     def close(self, code: int = 0) -> None:
         """Release ROS resources.  Everything this node owes (published data, a finalised bag) is done
         by now, so a DDS teardown that hangs (seen rarely under load: the process logged its final
@@ -343,6 +350,9 @@ class WtNode:
             if rclpy.ok():
                 rclpy.shutdown()
 
+
+#: seconds a node waits at exit for its readers to acknowledge what it published (:meth:`WtNode.release`)
+RELEASE_LINGER_S = 3.0
 
 #: seconds a node may take to tear down ROS after its work is done (see :meth:`WtNode.close`)
 SHUTDOWN_GRACE_S = 10.0
@@ -363,50 +373,77 @@ def finite(*values: float) -> bool:
     return True
 
 
-def main_for(cls: type[WtNode], argv: list[str] | None = None) -> int:
-    """Process entry point: build, run, report; exit codes 0 ok, 1 run error, 2 bad config."""
+def main_for(cls: type[WtNode], argv: list[str] | None = None, hard_exit: bool = True) -> int:
+    """Process entry point: build, run, report; exit codes 0 ok, 1 run error, 2 bad config.
+
+    With ``hard_exit`` (the node executables) the process ends with ``os._exit(code)`` once the node has
+    finished everything it owes (:meth:`WtNode.release`: e.g. the recorder finalises its bag) and its
+    output is flushed, without the rclpy/DDS teardown: that teardown was seen to hang under load after
+    all work was done, holding the GIL, so no in-process watchdog could end it.  The OS releases sockets
+    and shared memory; peers notice the participant leave.  In-process callers (``wt-drivetrain play``)
+    pass ``hard_exit=False`` and get the normal :meth:`WtNode.close`.
+    """
     name = cls.NAME
     node = None
+    code = EXIT_ERROR
     try:
         try:
             node = cls(argv)
         except (ConfigError, ValueError) as exc:
             print(f"{name}: error: {exc}", file=sys.stderr, flush=True)
-            return EXIT_CONFIG
-        try:
-            code = node.run()
-        except Stop as stop:
-            code = stop.code
-            if code == EXIT_OK:
-                node.log.info(stop.reason)
-            else:
-                node.log.error(stop.reason)
-                print(f"{name}: error: {stop.reason}", file=sys.stderr, flush=True)
-                with contextlib.suppress(Exception):
-                    node.diagnostics(2, stop.reason, force=True)
-                    node.linger([node._diag_pub], 0.3)
-        except KeyboardInterrupt:
-            code = EXIT_OK
-        with contextlib.suppress(Exception):
-            counts = node.published()
-            if counts:
-                node.log.info("PUBLISHED " + " ".join(f"{t}={c}" for t, c in sorted(counts.items())))
-            numbers = {k: v for k, v in node.stats.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}
-            if numbers:         # read by the launcher's summary (overruns, stale inputs, drops, ...)
-                node.log.info("STATS " + " ".join(f"{k}={v}" for k, v in numbers.items()))
-        return int(code)
-    finally:
-        if node is not None:
-            try:
-                node.close(locals().get("code", EXIT_ERROR))
-            except Exception as exc:  # noqa: BLE001 - report, never hide (a bag may be unfinished)
-                print(f"{name}: error during shutdown: {type(exc).__name__}: {exc}", file=sys.stderr, flush=True)
+            code = EXIT_CONFIG
         else:
-            with contextlib.suppress(Exception):
-                import rclpy
+            code = _run(node, name)
+    except BaseException:  # noqa: BLE001 - a crash is reported before the process ends
+        import traceback
 
-                if rclpy.ok():
-                    rclpy.shutdown()
+        traceback.print_exc()
+        code = EXIT_ERROR
+    if node is not None:
+        try:
+            node.release(code)
+            if not hard_exit:
+                node.close(code)
+        except Exception as exc:  # noqa: BLE001 - report, never hide (a bag may be unfinished)
+            print(f"{name}: error during shutdown: {type(exc).__name__}: {exc}", file=sys.stderr, flush=True)
+            code = code or EXIT_ERROR
+    if hard_exit:
+        with contextlib.suppress(Exception):
+            sys.stdout.flush()
+            sys.stderr.flush()
+        os._exit(int(code))
+    with contextlib.suppress(Exception):
+        import rclpy
+
+        if rclpy.ok():
+            rclpy.shutdown()
+    return int(code)
+
+
+def _run(node: "WtNode", name: str) -> int:
+    """Run a built node; log its final counts (read by the launcher's summary)."""
+    try:
+        code = node.run()
+    except Stop as stop:
+        code = stop.code
+        if code == EXIT_OK:
+            node.log.info(stop.reason)
+        else:
+            node.log.error(stop.reason)
+            print(f"{name}: error: {stop.reason}", file=sys.stderr, flush=True)
+            with contextlib.suppress(Exception):
+                node.diagnostics(2, stop.reason, force=True)
+                node.linger([node._diag_pub], 0.3)
+    except KeyboardInterrupt:
+        code = EXIT_OK
+    with contextlib.suppress(Exception):
+        counts = node.published()
+        if counts:
+            node.log.info("PUBLISHED " + " ".join(f"{t}={c}" for t, c in sorted(counts.items())))
+        numbers = {k: v for k, v in node.stats.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}
+        if numbers:
+            node.log.info("STATS " + " ".join(f"{k}={v}" for k, v in numbers.items()))
+    return int(code)
 
 
 def env_summary() -> str:

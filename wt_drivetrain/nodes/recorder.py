@@ -396,6 +396,10 @@ class RecorderNode(WtNode):
             self.log.warning(f"lost messages (gaps in the per-step stamps): "
                              + ", ".join(f"{t} {c}" for t, c in sorted(self.gaps.items())))
 
+    def release(self, code: int = 0) -> None:
+        self._finish()
+        super().release(code)
+
     def close(self, code: int = 0) -> None:
         try:
             self._finish()
