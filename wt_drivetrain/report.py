@@ -10,8 +10,6 @@ import numpy as np
 
 from .analysis import RunData, dof_spectra, oscillation
 
-PAPER_FREQUENCIES_HZ = (0.27, 2.51, 66.52, 187.46, 249.40, 290.74, 435.30, 716.19)
-PAPER_GENERATOR_HARMONICS_HZ = (16.8, 41.6, 58.4)
 
 
 def _plt():
@@ -147,8 +145,9 @@ def _fmt(v, nd=4):
 def write_report(run: RunData, config, summary: dict, outdir: str | Path, findings: list[str] | None = None,
                  extra_images: dict[str, Path] | None = None) -> Path:
     """Write figures and ``report.html`` (self-contained: images embedded) into ``outdir``."""
-    from .drivetrain import assemble, modal_analysis
+    from .drivetrain import PAPER_FREQUENCIES_HZ, assemble, modal_analysis
 
+    published = sorted(PAPER_FREQUENCIES_HZ)
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     refs = summary.get("reference_frequencies_hz", {})
@@ -165,8 +164,8 @@ def write_report(run: RunData, config, summary: dict, outdir: str | Path, findin
     # modal table: ours (both variants) beside the paper
     paper = modal_analysis(assemble(config.drivetrain, "paper")).frequencies_hz
     kin = modal_analysis(assemble(config.drivetrain, "kinematic")).frequencies_hz
-    modal_rows = [[i + 1, PAPER_FREQUENCIES_HZ[i], _fmt(paper[i], 5),
-                   f"{100 * (paper[i] - PAPER_FREQUENCIES_HZ[i]) / PAPER_FREQUENCIES_HZ[i]:+.2f}",
+    modal_rows = [[i + 1, published[i], _fmt(paper[i], 5),
+                   f"{100 * (paper[i] - published[i]) / published[i]:+.2f}",
                    _fmt(kin[i], 5)] for i in range(8)]
 
     peak_rows = []

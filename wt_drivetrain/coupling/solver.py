@@ -437,11 +437,10 @@ class Simulation:
 
     def _result(self, n, out_x, out_aero, out_gen, out_gs, wall) -> SimulationResult:
         from ..drivetrain.model import DOF_NAMES
+        from ..drivetrain.outputs import derived_outputs_series, kernel_matrices
         from ..generator.models import ELECTRICAL_FIELDS
 
         model = self.model
-        from ..drivetrain.outputs import derived_outputs_series, kernel_matrices
-
         t = np.arange(n + 1) * self.dt
         names = tuple(e.name for e in model.elements)
         ne = len(names)
