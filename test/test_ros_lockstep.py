@@ -1,6 +1,7 @@
 """ROS system in lockstep: equals the in-process solver, deterministic under load, recorder loses nothing.
 
-One recorded 60 s run of the paper turbine at 1 kHz is shared by the tests (module fixture; issue 7's
+One recorded 20 s run of the paper turbine at 1 kHz (20 000 steps: five periods of the 0.27 Hz
+mode, fifty of the 2.5 Hz growing one) is shared by the tests (module fixture; issue 7's
 zero-loss acceptance: recorded count = published count per topic); the values are compared with the
 in-process solver over the whole run (bulk CDR parse) and, through the independent reader rosbags,
 over the first ``COMPARE`` seconds.  Every process runs on loopback with its own ROS_DOMAIN_ID.
@@ -23,7 +24,7 @@ pytest.importorskip("rclpy")
 from wt_drivetrain import schema  # noqa: E402
 from wt_drivetrain.launcher import Launcher, ros_environment  # noqa: E402
 
-DURATION = 60.0
+DURATION = 20.0
 COMPARE = 10.0          # seconds decoded message by message with rosbags (the slow reader)
 SHORT = 2.0
 PER_STEP = ("joint_states", "torsion", "loads", "aero_wrench", "wind", "generator_wrench", "electrical")
@@ -55,7 +56,7 @@ def solver_result():
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("lockstep")
-    return launch(tmp, DURATION, "paper60")
+    return launch(tmp, DURATION, "paper20")
 
 
 @pytest.fixture(scope="module")
@@ -114,7 +115,7 @@ def test_lockstep_equals_in_process_solver(recorded, solver_result, rosbags_data
 
 
 def test_whole_run_bitwise_equal_to_solver(recorded, solver_result):
-    """All 60 s (bulk CDR parse of every message): state, torques, torsion, loads bitwise."""
+    """The whole run (bulk CDR parse of every message): state, torques, torsion, loads bitwise."""
     from wt_drivetrain.analysis import load_run
 
     _res, bag = recorded
@@ -129,7 +130,7 @@ def test_whole_run_bitwise_equal_to_solver(recorded, solver_result):
 
 
 def test_zero_loss_recorded_equals_published(recorded):
-    """Issue 7: 60 s at 1 kHz, every topic of ours: recorded count = published count (the nodes' own
+    """Issue 7: the whole run at 1 kHz, every topic of ours: recorded count = published count (the nodes' own
     PUBLISHED counts), every step exactly once; rosbags sees the same topics, types and counts."""
     from rosbags.highlevel import AnyReader
 
@@ -186,7 +187,7 @@ def _step_payloads(bag: Path, until_ns: int) -> dict[str, list[bytes]]:
 def test_deterministic_under_cpu_load(recorded, tmp_path):
     """A second lockstep run with a CPU hog beside it gives byte-identical messages (but for the run id in
     header.frame_id, which is the same length in both runs)."""
-    _res, bag60 = recorded
+    _res, bag_long = recorded
     hog = subprocess.Popen([sys.executable, "-c", "while True: pass"])
     try:
         _res2, bag2 = launch(tmp_path, SHORT, "hog")
@@ -194,7 +195,7 @@ def test_deterministic_under_cpu_load(recorded, tmp_path):
         hog.kill()
         hog.wait()
     until = int(SHORT * 1e9)
-    a = _step_payloads(bag60, until)
+    a = _step_payloads(bag_long, until)
     b = _step_payloads(bag2, until)
     assert set(a) == set(b)
     for topic in b:

@@ -678,7 +678,9 @@ def main_for(cls: type[WtNode], argv: list[str] | None = None, hard_exit: bool =
 
 
 def _run(node: "WtNode", name: str) -> int:
-    """Run a built node; log its final counts (read by the launcher's summary)."""
+    """Run a built node; log its final counts (read by the launcher's summary), with ``run_cpu_s``: the
+    process CPU time [s] of the main loop (peers' wait, run and release; not the start-up)."""
+    cpu0 = time.process_time()
     try:
         code = node.run()
     except Stop as stop:
@@ -698,6 +700,7 @@ def _run(node: "WtNode", name: str) -> int:
         if counts:
             node.log.info("PUBLISHED " + " ".join(f"{t}={c}" for t, c in sorted(counts.items())))
         numbers = {k: v for k, v in node.stats.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}
+        numbers["run_cpu_s"] = round(time.process_time() - cpu0, 3)
         if numbers:
             node.log.info("STATS " + " ".join(f"{k}={v}" for k, v in numbers.items()))
     return int(code)
