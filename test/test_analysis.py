@@ -45,3 +45,90 @@ def test_bad_inputs():
         analysis.amplitude_spectrum(np.ones(2), 10.0)
     with pytest.raises(analysis.AnalysisError, match="duration"):
         analysis.damage_equivalent_load(np.ones(10), 0.0)
+
+
+# -- the long-run paths of summarize (issue 13: a 600 s run at 1 kHz) against direct methods ------------
+
+def _prominent_peaks_loop(f, a, n=6, fmin=0.0, min_prominence=3.0, separation_bins=3, floor=1e-12):
+    """The definition of analysis.prominent_peaks, bin by bin (the original, unvectorised form)."""
+    bg = analysis.background(a)
+    out = []
+    for i in range(1, len(a) - 1):
+        if not (fmin <= f[i] <= f[-1]) or a[i] < floor:
+            continue
+        sep = max(separation_bins, int(0.005 * i))
+        if a[i] < a[max(0, i - sep):min(len(a), i + sep + 1)].max() or a[i] <= a[i - 1]:
+            continue
+        r = a[i] / bg[i] if bg[i] > 0 else np.inf
+        if r >= min_prominence:
+            out.append((float(f[i]), float(a[i]), float(r)))
+    return sorted(out, key=lambda p: -p[2])[:n]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_vectorised_prominent_peaks_equal_the_bin_by_bin_definition(seed):
+    rng = np.random.default_rng(seed)
+    fs, n = 200.0, 40_000
+    t = np.arange(n) / fs
+    x = np.cumsum(rng.normal(size=n)) * 0.01 + sum(
+        rng.uniform(0.05, 1.0) * np.sin(2 * np.pi * rng.uniform(0.5, 90) * t) for _ in range(6))
+    f, a = analysis.amplitude_spectrum(x, fs)
+    a[rng.integers(1, len(a) - 1, 50)] = a.max() * 2    # isolated spikes and plateaus
+    got = [(p.frequency_hz, p.amplitude, p.prominence) for p in analysis.prominent_peaks(f, a, n=12, fmin=f[1])]
+    assert got == _prominent_peaks_loop(f, a, n=12, fmin=f[1])
+    assert len(got) == 12
+
+
+def test_order_amplitudes_of_many_signals_equal_least_squares_and_the_truth():
+    """Blocked normal equations (memory flat in the run length) against numpy.linalg.lstsq on the whole
+    design matrix, and against the amplitudes put in, under a varying rotor speed."""
+    rng = np.random.default_rng(3)
+    n = 200_001
+    t = np.linspace(0.0, 200.0, n)
+    psi = 2 * np.pi * 0.3 * t + 0.4 * np.sin(0.05 * t)            # varying speed
+    sig = {"a": 2.0 + 0.7 * np.cos(3 * psi + 0.3) + 0.05 * rng.normal(size=n),
+           "b": -1.0 + 0.01 * t + 0.2 * np.sin(psi) + 0.3 * np.cos(6 * psi)}
+    got = analysis.order_amplitudes_many(psi, sig, (1, 2, 3, 6))
+    assert got["a"]["3P"]["amplitude"] == pytest.approx(0.7, rel=2e-3)
+    assert got["b"]["1P"]["amplitude"] == pytest.approx(0.2, rel=1e-9)
+    assert got["b"]["6P"]["amplitude"] == pytest.approx(0.3, rel=1e-9)
+    probes = sorted({o + d for o in (1, 2, 3, 6) for d in (-0.5, 0.0, 0.5)})
+    A = np.column_stack([np.ones(n), np.linspace(-1, 1, n)] + [g(k * psi) for k in probes for g in (np.cos, np.sin)])
+    for name, x in sig.items():
+        coef = np.linalg.lstsq(A, x, rcond=None)[0]
+        for j, k in enumerate(probes):
+            if float(k).is_integer() and f"{int(k)}P" in got[name]:
+                ref = np.hypot(coef[2 + 2 * j], coef[3 + 2 * j])
+                assert got[name][f"{int(k)}P"]["amplitude"] == pytest.approx(ref, rel=1e-8, abs=1e-12)
+    one = analysis.order_amplitudes(psi, sig["a"], (1, 2, 3, 6))
+    assert all(one[k]["amplitude"] == pytest.approx(got["a"][k]["amplitude"], rel=1e-9) for k in one)
+
+
+def test_transfer_peaks_find_the_resonance_of_a_known_oscillator():
+    """White noise through a discretised mass-spring-damper (fn 7 Hz, zeta 0.03): |H| peaks at
+    fn sqrt(1 - 2 zeta^2); the shared-input form equals the single one."""
+    from scipy import signal
+
+    fs, fn, zeta = 500.0, 7.0, 0.03
+    wn = 2 * np.pi * fn
+    b, a = signal.bilinear([wn**2], [1.0, 2 * zeta * wn, wn**2], fs)
+    x = np.random.default_rng(4).normal(size=int(400 * fs))
+    y = signal.lfilter(b, a, x)
+    peaks = analysis.transfer_peaks_many(x, {"y": y, "2y": 2 * y}, fs, segment_s=20.0, n=3)
+    top = peaks["y"][0]
+    assert top.frequency_hz == pytest.approx(fn * np.sqrt(1 - 2 * zeta**2), abs=0.1)
+    assert top.amplitude == pytest.approx(1 / (2 * zeta * np.sqrt(1 - zeta**2)), rel=0.15)
+    assert peaks["2y"][0].frequency_hz == top.frequency_hz
+    assert analysis.transfer_peaks(x, y, fs, segment_s=20.0, n=3) == peaks["y"]
+
+
+def test_fft_length_is_smooth_and_drops_at_most_a_thousandth():
+    from scipy.fft import next_fast_len
+
+    for n in (16, 17, 1000, 1023, 12_345, 60_001, 600_001, 10_000_019):
+        m = analysis.fft_length(n)
+        assert m <= n and n - m <= max(1, n // 1000)
+        if n == 600_001:
+            assert m == 600_000                    # a round duration loses its one extra sample
+        if m != n:
+            assert next_fast_len(m, real=False) == m   # fast: only factors 2, 3, 5, 7, 11

@@ -259,21 +259,26 @@ def prominent_peaks(f: np.ndarray, amp: np.ndarray, n: int = 6, fmin: float = 0.
                     min_prominence: float = 3.0, separation_bins: int = 3, floor: float = 1e-12) -> list[Peak]:
     """The ``n`` peaks that stand out most from the local :func:`background` (ratio >= ``min_prominence``),
     by prominence; a peak must be the largest value within +-``separation_bins`` or +-0.5 % of its
-    frequency (window leakage of a stronger line is not a peak) and above the absolute ``floor``."""
+    frequency (window leakage of a stronger line is not a peak) and above the absolute ``floor``.
+
+    Vectorised: the cheap conditions (band, floor, rising edge, prominence) select the candidates, the
+    window maximum is checked for those only (a 600 s spectrum at 1 kHz has 300 000 bins)."""
     f, a = np.asarray(f, float), np.asarray(amp, float)
+    if len(a) < 3:
+        return []
     hi = fmax if fmax is not None else f[-1]
     bg = background(a)
+    i = np.arange(1, len(a) - 1)
+    ai = a[1:-1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(bg[1:-1] > 0, ai / np.where(bg[1:-1] > 0, bg[1:-1], 1.0), np.inf)
+    cand = i[(f[1:-1] >= fmin) & (f[1:-1] <= hi) & (ai >= floor) & (ai > a[:-2]) & (ai >= a[2:])
+             & (ratio >= min_prominence)]
     out = []
-    for i in range(1, len(a) - 1):
-        if not (fmin <= f[i] <= hi) or a[i] < floor:
-            continue
-        sep = max(separation_bins, int(0.005 * i))            # >= 3 bins or 0.5 % of f
-        lo_, hi_ = max(0, i - sep), min(len(a), i + sep + 1)
-        if a[i] < a[lo_:hi_].max() or a[i] <= a[i - 1]:
-            continue
-        r = a[i] / bg[i] if bg[i] > 0 else np.inf
-        if r >= min_prominence:
-            out.append(Peak(float(f[i]), float(a[i]), "", float(r)))
+    for k in cand:
+        sep = max(separation_bins, int(0.005 * k))            # >= 3 bins or 0.5 % of f
+        if a[k] >= a[max(0, k - sep):min(len(a), k + sep + 1)].max():
+            out.append(Peak(float(f[k]), float(a[k]), "", float(ratio[k - 1])))
     return sorted(out, key=lambda p: -p.prominence)[:n]
 
 
@@ -317,19 +322,44 @@ def order_amplitudes(azimuth: np.ndarray, x: np.ndarray, orders: Iterable[int] =
     constant and a linear trend.  The half orders n +- 1/2 are fitted alongside as probes of the broadband
     (turbulence) level at that frequency: ``{"3P": {"amplitude", "background", "ratio"}}``, ratio =
     amplitude / mean of the two probes (about 1 for no line)."""
+    return order_amplitudes_many(azimuth, {"x": x}, orders)["x"]
+
+
+def order_amplitudes_many(azimuth: np.ndarray, signals: Mapping[str, np.ndarray],
+                          orders: Iterable[int] = (1, 2, 3, 6)) -> dict[str, dict[str, dict]]:
+    """:func:`order_amplitudes` of several signals sampled at the same azimuths: one least-squares
+    factorisation of the shared design matrix for all of them (``{name: {"3P": {...}}}``)."""
     psi = np.asarray(azimuth, float)
-    x = np.asarray(x, float)
-    tt = np.linspace(-1.0, 1.0, len(x))
+    names = list(signals)
+    xs = [np.asarray(signals[k], float) for k in names]
+    n = len(psi)
     orders = list(orders)
     probes = sorted({o + d for o in orders for d in (-0.5, 0.0, 0.5) if o + d > 0})
-    cols = [np.ones_like(psi), tt] + [g(n * psi) for n in probes for g in (np.cos, np.sin)]
-    coef, *_ = np.linalg.lstsq(np.column_stack(cols), x, rcond=None)
-    amp = {n: float(np.hypot(coef[2 + 2 * j], coef[3 + 2 * j])) for j, n in enumerate(probes)}
-    out = {}
-    for n in orders:
-        bg = float(np.mean([amp[n + d] for d in (-0.5, 0.5) if n + d in amp]))
-        out[f"{n}P"] = {"amplitude": amp[n], "background": bg, "ratio": amp[n] / bg if bg > 0 else float("inf")}
-    return out
+    # normal equations accumulated over row blocks: memory independent of the run length (a 600 s run at
+    # 1 kHz would need a 600 001 x 22 design matrix and lstsq's copies of it, ~300 MB). The columns are a
+    # constant, a trend and sines/cosines over many revolutions, nearly orthogonal, so A^T A is well
+    # conditioned (checked against numpy.linalg.lstsq in test/test_analysis.py); lstsq solves the small system.
+    m = 2 + 2 * len(probes)
+    G = np.zeros((m, m))
+    B = np.zeros((m, len(xs)))
+    step = 1 << 16
+    for a in range(0, n, step):
+        b = min(n, a + step)
+        p = psi[a:b]
+        tt = -1.0 + 2.0 * np.arange(a, b) / (n - 1) if n > 1 else np.zeros(b - a)
+        A = np.column_stack([np.ones_like(p), tt] + [g(k * p) for k in probes for g in (np.cos, np.sin)])
+        G += A.T @ A
+        B += A.T @ np.column_stack([x[a:b] for x in xs])
+    coef, *_ = np.linalg.lstsq(G, B, rcond=None)
+    result = {}
+    for c, name in enumerate(names):
+        amp = {n: float(np.hypot(coef[2 + 2 * j, c], coef[3 + 2 * j, c])) for j, n in enumerate(probes)}
+        out = {}
+        for n in orders:
+            bg = float(np.mean([amp[n + d] for d in (-0.5, 0.5) if n + d in amp]))
+            out[f"{n}P"] = {"amplitude": amp[n], "background": bg, "ratio": amp[n] / bg if bg > 0 else float("inf")}
+        result[name] = out
+    return result
 
 
 def transfer_peaks(x: np.ndarray, y: np.ndarray, fs: float, segment_s: float = 5.0, fmin: float = 0.4,
@@ -341,22 +371,34 @@ def transfer_peaks(x: np.ndarray, y: np.ndarray, fs: float, segment_s: float = 5
     is at least the ratio ``min_prominence``, by prominence.  A damped coupled mode, which
     does not stand out of a turbulent load spectrum, shows here as a local maximum at its damped frequency.
     Only bins with coherence >= ``min_coherence`` count (elsewhere H1 is noise)."""
+    return transfer_peaks_many(x, {"y": y}, fs, segment_s, fmin, fmax, n, min_prominence, min_coherence)["y"]
+
+
+def transfer_peaks_many(x: np.ndarray, ys: Mapping[str, np.ndarray], fs: float, segment_s: float = 5.0,
+                        fmin: float = 0.4, fmax: float = 100.0, n: int = 5, min_prominence: float = 1.05,
+                        min_coherence: float = 0.9) -> dict[str, list[Peak]]:
+    """:func:`transfer_peaks` from one input ``x`` to several outputs: the input's Welch spectrum is
+    computed once; coherence ``|S_xy|^2 / S_xx / S_yy`` as ``scipy.signal.coherence`` forms it."""
     from scipy import signal as _signal
 
     nper = int(min(segment_s * fs, len(x) // 2))
     if nper < 16:
-        return []
-    f, pxy = _signal.csd(x, y, fs, nperseg=nper)
+        return {k: [] for k in ys}
     _, pxx = _signal.welch(x, fs, nperseg=nper)
-    _, coh = _signal.coherence(x, y, fs, nperseg=nper)
-    H = np.abs(pxy / np.where(pxx > 0, pxx, np.inf))
-    idx, props = _signal.find_peaks(np.log(np.maximum(H, 1e-300)), prominence=0.0, wlen=21)
-    out = []
-    for i, pr in zip(idx, props["prominences"]):
-        r = float(np.exp(pr))
-        if fmin <= f[i] <= fmax and coh[i] >= min_coherence and r >= min_prominence:
-            out.append(Peak(float(f[i]), float(H[i]), "", r))
-    return sorted(out, key=lambda p: -p.prominence)[:n]
+    result = {}
+    for name, y in ys.items():
+        f, pxy = _signal.csd(x, y, fs, nperseg=nper)
+        _, pyy = _signal.welch(y, fs, nperseg=nper)
+        coh = np.abs(pxy) ** 2 / pxx / pyy
+        H = np.abs(pxy / np.where(pxx > 0, pxx, np.inf))
+        idx, props = _signal.find_peaks(np.log(np.maximum(H, 1e-300)), prominence=0.0, wlen=21)
+        out = []
+        for i, pr in zip(idx, props["prominences"]):
+            r = float(np.exp(pr))
+            if fmin <= f[i] <= fmax and coh[i] >= min_coherence and r >= min_prominence:
+                out.append(Peak(float(f[i]), float(H[i]), "", r))
+        result[name] = sorted(out, key=lambda p: -p.prominence)[:n]
+    return result
 
 
 def excitation_frequencies(rotor_speed_hz: float, n_blades: int, grid_hz: float | None = None,
@@ -423,6 +465,7 @@ def coupled_references(run: "RunData", config, keep: np.ndarray) -> tuple[dict, 
                           for k, v in refs.items()], f"uncoupled drive-train modes (no coupled steady point: {exc})"
 
 
+
 # ------------------------------------------------------------------------------------------------
 # Loads
 
@@ -480,9 +523,22 @@ def oscillation(run: RunData, skip_s: float = 0.0) -> tuple[np.ndarray, np.ndarr
     return t, a - a.mean(0) - np.outer(tt, slope)
 
 
+def fft_length(n: int) -> int:
+    """How many of a run's last samples its spectra use: the largest length <= n with only the prime
+    factors 2, 3, 5, 7, 11 (``scipy.fft.prev_fast_len``) if that drops at most 0.1 % of the samples, else
+    n.  A run of N steps has N + 1 samples, often a prime count whose FFT costs about ten times more (a
+    600 s run at 1 kHz: 0.2 s per spectrum instead of 0.02 s); for a round duration one sample goes."""
+    from scipy.fft import prev_fast_len
+
+    m = int(prev_fast_len(int(n), real=False)) if n >= 16 else int(n)
+    return m if n - m <= max(1, n // 1000) else int(n)
+
+
 def dof_spectra(run: RunData, skip_s: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """(f [Hz], A (n_f, 8) [rad]) amplitude spectra of :func:`oscillation` of each DOF (Fig. 7)."""
+    """(f [Hz], A (n_f, 8) [rad]) amplitude spectra of :func:`oscillation` of each DOF (Fig. 7), over the
+    last :func:`fft_length` samples."""
     _, x = oscillation(run, skip_s)
+    x = x[len(x) - fft_length(len(x)):]
     fs = 1.0 / run.dt
     cols = [amplitude_spectrum(x[:, i], fs) for i in range(x.shape[1])]
     return cols[0][0], np.column_stack([c[1] for c in cols])
@@ -552,29 +608,28 @@ def summarize(run: RunData, config=None, n_peaks: int = 5, skip_s: float = 0.0) 
         if run.torsion is not None:
             signals["torsion_generator"] = run.torsion[keep, -1]
         fs = 1.0 / run.dt
-        lp, orders = {}, {}
+        lp = {}
         for name, x in signals.items():
-            fx, ax = amplitude_spectrum(x, fs)
+            fx, ax = amplitude_spectrum(x[len(x) - fft_length(len(x)):], fs)
             floor = max(1e-12, 1e-12 * float(np.max(np.abs(x))))
             lp[name] = [{"frequency_hz": p.frequency_hz, "amplitude": p.amplitude, "prominence": p.prominence,
                          "label": p.label}
                         for p in label_peaks(prominent_peaks(fx, ax, n=n_peaks, fmin=fx[1], floor=floor), refs, tol,
                                              tols)]
-            if config is not None:
-                orders[name] = order_amplitudes(run.angle[keep, 0], x, (1, 2, config.rotor.n_blades,
-                                                                      2 * config.rotor.n_blades))
         out["load_spectral_peaks"] = lp
-        if orders:
-            out["rotor_orders"] = orders
+        if config is not None and signals:
+            out["rotor_orders"] = order_amplitudes_many(
+                run.angle[keep, 0], signals, (1, 2, config.rotor.n_blades, 2 * config.rotor.n_blades))
         turbulent = run.wind is not None and np.std(run.wind[keep]) > 1e-3 * abs(np.mean(run.wind[keep]))
         if turbulent and run.aero_torque is not None and run.loads is not None:
+            tp = transfer_peaks_many(run.aero_torque[keep],
+                                     {name: run.load(name)[keep] for name in SHAFTS if name in run.load_names}, fs, n=10)
             out["aero_to_shaft_resonances"] = {
                 name: [{"frequency_hz": p.frequency_hz, "gain": p.amplitude, "prominence": p.prominence,
                         "label": p.label}
-                       for p in label_peaks(transfer_peaks(run.aero_torque[keep], run.load(name)[keep], fs, n=10), refs,
-                                            tol, reference_tolerances(refs, min(1.0 / 5.0, 2.0 / max(duration, 1e-9)),
-                                                                      damping))]
-                for name in SHAFTS if name in run.load_names}
+                       for p in label_peaks(peaks, refs, tol,
+                                            reference_tolerances(refs, min(1.0 / 5.0, 2.0 / max(duration, 1e-9)), damping))]
+                for name, peaks in tp.items()}
         if refs:
             out["label_tolerance_hz"] = tols
             out["label_tolerance_rule"] = (f"line (nP, mesh, electrical): 0.5 bin + {LINE_TOLERANCE:g} f; coupled mode: "
