@@ -132,3 +132,19 @@ def test_fft_length_is_smooth_and_drops_at_most_a_thousandth():
             assert m == 600_000                    # a round duration loses its one extra sample
         if m != n:
             assert next_fast_len(m, real=False) == m   # fast: only factors 2, 3, 5, 7, 11
+
+
+def test_welch_segments_give_scipys_cross_spectrum_and_coherence():
+    from scipy import signal
+
+    rng = np.random.default_rng(5)
+    x = rng.normal(size=12_345)
+    y = np.convolve(x, [0.5, 0.3, -0.2], mode="same") + 0.1 * rng.normal(size=x.size)
+    nper = 1000
+    sx, sy = analysis._welch_segments(x, nper), analysis._welch_segments(y, nper)
+    pxx, pyy, pxy = (np.mean(np.abs(sx) ** 2, 0), np.mean(np.abs(sy) ** 2, 0), np.mean(np.conj(sx) * sy, 0))
+    _, ref_xy = signal.csd(x, y, 100.0, nperseg=nper)
+    _, ref_xx = signal.welch(x, 100.0, nperseg=nper)
+    _, ref_coh = signal.coherence(x, y, 100.0, nperseg=nper)
+    np.testing.assert_allclose(pxy / pxx, ref_xy / ref_xx, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(np.abs(pxy) ** 2 / pxx / pyy, ref_coh, rtol=1e-10, atol=1e-12)

@@ -384,11 +384,14 @@ def transfer_peaks_many(x: np.ndarray, ys: Mapping[str, np.ndarray], fs: float, 
     nper = int(min(segment_s * fs, len(x) // 2))
     if nper < 16:
         return {k: [] for k in ys}
-    _, pxx = _signal.welch(x, fs, nperseg=nper)
+    sx = _welch_segments(x, nper)
+    pxx = np.mean(np.abs(sx) ** 2, axis=0)
+    f = np.fft.rfftfreq(nper, 1.0 / fs)
     result = {}
     for name, y in ys.items():
-        f, pxy = _signal.csd(x, y, fs, nperseg=nper)
-        _, pyy = _signal.welch(y, fs, nperseg=nper)
+        sy = _welch_segments(y, nper)
+        pxy = np.mean(np.conj(sx) * sy, axis=0)
+        pyy = np.mean(np.abs(sy) ** 2, axis=0)
         coh = np.abs(pxy) ** 2 / pxx / pyy
         H = np.abs(pxy / np.where(pxx > 0, pxx, np.inf))
         idx, props = _signal.find_peaks(np.log(np.maximum(H, 1e-300)), prominence=0.0, wlen=21)
@@ -399,6 +402,19 @@ def transfer_peaks_many(x: np.ndarray, ys: Mapping[str, np.ndarray], fs: float, 
                 out.append(Peak(float(f[i]), float(H[i]), "", r))
         result[name] = sorted(out, key=lambda p: -p.prominence)[:n]
     return result
+
+
+def _welch_segments(x: np.ndarray, nper: int) -> np.ndarray:
+    """Spectra of the Welch segments of ``x`` as ``scipy.signal.welch``/``csd`` form them by default
+    (periodic Hann, half overlap, each segment's mean removed, trailing samples that fill no segment
+    dropped), unscaled: the scale cancels in H1 and the coherence.  One batched FFT instead of scipy's
+    per-segment loop, which took 0.27 s per spectrum of a 600 s run at 1 kHz (7 per summary, more
+    than the rest of the summary); equal to scipy's to round-off (test/test_analysis.py)."""
+    x = np.asarray(x, float)
+    step = nper - nper // 2
+    seg = np.lib.stride_tricks.sliding_window_view(x, nper)[::step]
+    w = 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(nper) / nper)
+    return np.fft.rfft((seg - seg.mean(axis=1, keepdims=True)) * w, axis=1)
 
 
 def excitation_frequencies(rotor_speed_hz: float, n_blades: int, grid_hz: float | None = None,
