@@ -334,6 +334,8 @@ def order_amplitudes_many(azimuth: np.ndarray, signals: Mapping[str, np.ndarray]
     xs = [np.asarray(signals[k], float) for k in names]
     n = len(psi)
     orders = list(orders)
+    if any(not (float(o) > 0 and float(o).is_integer()) for o in orders):
+        raise AnalysisError(f"rotor orders {orders!r}: must be positive integers")
     probes = sorted({o + d for o in orders for d in (-0.5, 0.0, 0.5) if o + d > 0})
     # normal equations accumulated over row blocks: memory independent of the run length (a 600 s run at
     # 1 kHz would need a 600 001 x 22 design matrix and lstsq's copies of it, ~300 MB). The columns are a
@@ -347,7 +349,17 @@ def order_amplitudes_many(azimuth: np.ndarray, signals: Mapping[str, np.ndarray]
         b = min(n, a + step)
         p = psi[a:b]
         tt = -1.0 + 2.0 * np.arange(a, b) / (n - 1) if n > 1 else np.zeros(b - a)
-        A = np.column_stack([np.ones_like(p), tt] + [g(k * p) for k in probes for g in (np.cos, np.sin)])
+        A = np.empty((b - a, m))
+        A[:, 0], A[:, 1] = 1.0, tt
+        # cos/sin of every half order from powers of exp(i psi / 2): one complex exponential instead of
+        # two transcendental calls per probe (<= 13 products: round-off ~1e-15)
+        half = np.exp(0.5j * p)
+        z, at = half.copy(), 1
+        for j, k in enumerate(probes):
+            while at < round(2 * k):
+                z *= half
+                at += 1
+            A[:, 2 + 2 * j], A[:, 3 + 2 * j] = z.real, z.imag
         G += A.T @ A
         B += A.T @ np.column_stack([x[a:b] for x in xs])
     coef, *_ = np.linalg.lstsq(G, B, rcond=None)

@@ -333,11 +333,12 @@ class BagWriter:
             from concurrent.futures import ThreadPoolExecutor
 
             self._pool = ThreadPoolExecutor(self._threads, thread_name_prefix="mcap-zstd")
+        rows = np.arange(min(per, n), dtype=np.int64) * S     # record offsets within a chunk, per step
         for a in range(0, n, per):
             b = min(n, a + per)
             m = b - a
             st = stamps[a:b]
-            index = {cid: (st, np.arange(m, dtype=np.int64) * S + o) for cid, o in zip(cids, col)}
+            index = {cid: (st, rows[:m] + int(o)) for cid, o in zip(cids, col)}
             raw = memoryview(buf[a:b].reshape(-1))
             if self._pool is not None:
                 self._pending.append((self._pool.submit(self._compress, raw), m * S, int(st.min()),
