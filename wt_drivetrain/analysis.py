@@ -272,7 +272,10 @@ def prominent_peaks(f: np.ndarray, amp: np.ndarray, n: int = 6, fmin: float = 0.
     ai = a[1:-1]
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(bg[1:-1] > 0, ai / np.where(bg[1:-1] > 0, bg[1:-1], 1.0), np.inf)
-    cand = i[(f[1:-1] >= fmin) & (f[1:-1] <= hi) & (ai >= floor) & (ai > a[:-2]) & (ai >= a[2:])
+    # the smallest window (+-separation_bins) lies inside every bin's window: a necessary condition
+    padded = np.concatenate([np.full(separation_bins, -np.inf), a, np.full(separation_bins, -np.inf)])
+    near = np.lib.stride_tricks.sliding_window_view(padded, 2 * separation_bins + 1).max(axis=1)[1:-1]
+    cand = i[(f[1:-1] >= fmin) & (f[1:-1] <= hi) & (ai >= floor) & (ai > a[:-2]) & (ai >= near)
              & (ratio >= min_prominence)]
     out = []
     for k in cand:
