@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import os
 import struct
+import sys
 import threading
 from collections import defaultdict
 from dataclasses import dataclass, field
@@ -655,27 +656,24 @@ def _kernels():
         return ok
 
     @numba.njit(cache=True, nogil=True)
-    def extract(buf, starts, const_at, const_val, f_off, s_off, n_off, out, stamps):
-        """For each message at ``starts``: True if its constant bytes match; float64 values at the
-        byte offsets ``f_off`` into ``out`` and the stamp (int32 sec at ``s_off``, uint32 nanosec at
-        ``n_off``) into ``stamps`` [ns]."""
+    def extract(buf, starts, const_at, const_val, f_off, s_off, n_off, out8, stamps):
+        """For each message at ``starts``: True if its constant bytes match; the 8 bytes of each
+        float64 at the byte offsets ``f_off`` copied into the rows of ``out8`` (a uint8 view of the
+        caller's float64 (n, len(f_off)) array: little-endian host, checked by the caller) and the stamp
+        (int32 sec at ``s_off``, uint32 nanosec at ``n_off``) into ``stamps`` [ns]."""
         ok = np.ones(starts.shape[0], dtype=np.bool_)
-        tmp = np.empty(1, dtype=np.uint64)
-        ftmp = tmp.view(np.float64)
         nc = const_at.shape[0]
+        nf = f_off.shape[0]
         for r in range(starts.shape[0]):
             s = starts[r]
             for j in range(nc):
                 if buf[s + const_at[j]] != const_val[j]:
                     ok[r] = False
                     break
-            for c in range(f_off.shape[0]):
+            for c in range(nf):
                 a = s + f_off[c]
-                u = np.uint64(0)
                 for i in range(8):
-                    u |= np.uint64(buf[a + i]) << np.uint64(8 * i)
-                tmp[0] = u
-                out[r, c] = ftmp[0]
+                    out8[r, 8 * c + i] = buf[a + i]
             sec = np.int64(0)
             ns = np.int64(0)
             for i in range(4):
@@ -765,8 +763,11 @@ class Block:
         out = np.empty((n, len(offs)))
         stamps = np.empty(n, np.int64)
         js, jn = layout.stamp_cols
+        if sys.byteorder != "little":       # the byte copy assumes CDR's little endian is the host's
+            return None
         ok = _compiled()[3](self.buf, starts, at, layout._const_val, np.asarray(offs, np.int64),
-                            layout.offsets[js], layout.offsets[jn], out, stamps)
+                            layout.offsets[js], layout.offsets[jn], out.view(np.uint8).reshape(n, 8 * len(offs)),
+                            stamps)
         vals, c = {}, 0
         for f, k, leaf in shapes:
             vals[f] = out[:, c] if leaf else out[:, c:c + k]
