@@ -32,7 +32,9 @@
       pitch_natural_frequency: 0.6      # [rad/s]  Jonkman 5-MW
       pitch_damping: 0.7                # [-]
       speed_filter_corner: 0.25         # [Hz]
-      damping_filter: false             # [-]      band-pass drivetrain damper at 1.83 Hz
+      damping_filter: true              # [-]      band-pass drivetrain damper at 1.83 Hz: without it the
+                                        #          closed loop's 1.845 Hz mode is unstable (sigma +0.009 1/s at
+                                        #          8 m/s; with it zeta 0.026; `wt-drivetrain linearize`, docs/control.md)
     pitch_actuator:
       order: 2                          # [-]
       natural_frequency: 6.2832         # [rad/s]  1 Hz

@@ -135,7 +135,7 @@ def test_reference_step_regulates_rated_speed(reference_run):
     assert np.ptp(r.rotor_speed[pre]) < 1e-9 * W_RATED  # steady below-rated start, no transient
     assert r.rotor_speed[0] < 0.9 * W_RATED
     ts = r.settling_time(W_RATED, 0.05, after=5.0)
-    assert ts <= 10.0  # documented: 6.95 s
+    assert ts <= 10.0  # documented: 6.96 s (6.95 s without the damping filter)
     late = r.t > 30.0
     assert np.max(np.abs(r.rotor_speed[late] / W_RATED - 1)) < 0.005
     c = r.config
@@ -188,7 +188,7 @@ def test_bad_commands_rejected_and_counted():
 
 
 def test_damping_filter_adds_drivetrain_damping():
-    base = cfg(**{"simulation.duration": 12.0})
+    base = cfg(**{"simulation.duration": 12.0, "controller.damping_filter": False})
     damped = cfg(**{"simulation.duration": 12.0, "controller.damping_filter": True,
                     "controller.damping_filter_gain": 300.0})
     a, b = run_controlled(base), run_controlled(damped)

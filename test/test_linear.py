@@ -34,6 +34,7 @@ CASES = {
     "paper set-up": ([PAPER_YAML], {"drivetrain.model": "paper"}),
     "damped train": ([PAPER_YAML, GENERATING], {"drivetrain.modal_damping_ratio": 0.02}),
     "controlled, region 2": ([PAPER_YAML, CONTROLLED], {}),
+    "controlled, region 2, no damping filter": ([PAPER_YAML, CONTROLLED], {"controller.damping_filter": False}),
     "controlled, region 3 + damping filter": ([PAPER_YAML, CONTROLLED],
                                               {"operating.wind_speed": 14.0, "controller.damping_filter": True}),
 }
@@ -184,15 +185,40 @@ def test_coupling_error_of_the_coupled_mode_damping_is_below_one_percent_at_the_
 
 
 def test_controlled_region2_drivetrain_mode_matches_the_closed_loop_simulation():
-    """Reference controller below rated: the linearised drivetrain mode (slightly unstable through the
-    filtered k*w^2 torque law) against the closed-loop run after a small wind step."""
+    """Reference controller below rated without the damping filter: the linearised drivetrain mode
+    (slightly unstable through the filtered k*w^2 torque law) against the closed-loop run after a small
+    wind step."""
     from wt_drivetrain.coupling.controlled import run_controlled
 
-    lin = linearize(_cfg([PAPER_YAML, CONTROLLED]))
+    off = {"controller.damping_filter": False}
+    lin = linearize(_cfg([PAPER_YAML, CONTROLLED], **off))
     m = [m for m in lin.modes if 1.5 < m.frequency_hz < 2.0 and "drivetrain" in m.label][0]
     assert m.sigma > 0
-    r = run_controlled(_cfg([PAPER_YAML, CONTROLLED], **{"wind.change_time": 1.0, "wind.change": 0.05,
+    r = run_controlled(_cfg([PAPER_YAML, CONTROLLED], **{**off, "wind.change_time": 1.0, "wind.change": 0.05,
                                                           "simulation.duration": 60.0}))
     q = nearest_pole(_identified(r.t, r.hss_torque, 2.0, 60.0, 0.01, 12), m.eigenvalue)
     assert abs(q.imag) / (2 * math.pi) == pytest.approx(m.frequency_hz, rel=0.01)
     assert q.real == pytest.approx(m.sigma, rel=0.03)
+
+
+def test_the_controlled_preset_damps_the_drivetrain_mode():
+    """config/controlled.yaml turns the damping filter on: the linearised mode is stable, and in the
+    closed-loop run after a wind step its band (1.5-2.2 Hz) in the HSS torque decays, where without the
+    filter it grows (the unstable mode of the test above)."""
+    from wt_drivetrain.coupling.controlled import run_controlled
+
+    lin = linearize(_cfg([PAPER_YAML, CONTROLLED]))
+    m = [m for m in lin.modes if 1.5 < m.frequency_hz < 2.0 and "drivetrain" in m.label][0]
+    assert m.sigma < -0.1 and m.damping_ratio > 0.01
+
+    def band(r, t0, t1):
+        sel = (r.t >= t0) & (r.t < t1)
+        x = r.hss_torque[sel] - r.hss_torque[sel].mean()
+        f = np.fft.rfftfreq(sel.sum(), r.t[1] - r.t[0])
+        return np.abs(np.fft.rfft(x * np.hanning(len(x))))[(f > 1.5) & (f < 2.2)].max()
+
+    step = {"wind.change_time": 1.0, "wind.change": 0.05, "simulation.duration": 40.0}
+    on = run_controlled(_cfg([PAPER_YAML, CONTROLLED], **step))
+    off = run_controlled(_cfg([PAPER_YAML, CONTROLLED], **{**step, "controller.damping_filter": False}))
+    assert band(on, 25.0, 40.0) < 0.5 * band(on, 2.0, 17.0)
+    assert band(off, 25.0, 40.0) > band(off, 2.0, 17.0)
