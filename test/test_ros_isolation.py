@@ -177,6 +177,7 @@ def first_run():
     run = Launch(["--duration", "600", "--isolate"], env)
     try:
         run.wait_for(r"\]: inputs: ")
+        run.t_inputs = time.monotonic()
         run.domain_id = run.domain()
         run.env = env
         yield run
@@ -224,6 +225,7 @@ def test_isolated_second_launch_has_its_own_physics(first_run, tmp_path):
 
 def test_sigterm_exits_143_with_the_steps_done(first_run):
     """(last user of ``first_run``) SIGTERM: exit code 143, the summary's step count is the drivetrain's."""
+    time.sleep(max(0.0, 3.0 - (time.monotonic() - first_run.t_inputs)))   # some steps done (run alone)
     first_run.pids |= _descendants(first_run.proc.pid)
     first_run.proc.send_signal(signal.SIGTERM)
     code = first_run.wait(120)
@@ -242,7 +244,11 @@ def test_sigkilled_launcher_leaves_no_process_and_a_finalised_bag(ros_env, tmp_p
     run = Launch(["--duration", "600", "--record", str(bag), "--isolate"], ros_env)
     try:
         run.wait_for(r"\]: inputs: ")
-        time.sleep(1.0)
+        # the run records: the bag grows by chunks (a loaded machine may take seconds for the first ones)
+        size0 = bag.stat().st_size if bag.exists() else 0
+        t_rec = time.monotonic()
+        while time.monotonic() - t_rec < 120 and (not bag.exists() or bag.stat().st_size < size0 + 100_000):
+            time.sleep(0.1)
         kids = _descendants(run.proc.pid)
         assert len(kids) >= 5, kids
         run.proc.kill()
