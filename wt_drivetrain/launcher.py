@@ -155,6 +155,9 @@ def _gate_main(argv: list[str]) -> int:
 
     for name in getattr(mod, "PRELOAD", ()):          # a node module may name its heavy imports
         importlib.import_module(name)
+    prepare = getattr(mod, "prepare", None)            # and build its ROS-free set-up (setup_builder.prepare)
+    if prepare is not None:
+        prepare(argv[1:])
 
     line = sys.stdin.readline().split()
     if not line or line[0] != "go":

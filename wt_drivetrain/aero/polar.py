@@ -6,7 +6,7 @@ columns ``alpha_deg,cl,cd`` (extra columns are ignored), then rows with strictly
 ``wt_drivetrain/data/naca4412.csv`` (NeuralFoil attached flow + Viterna extension; regenerate with
 ``wt_drivetrain/data/make_naca4412_polar.py``).
 
-Interpolation: a shape-preserving cubic (scipy ``PchipInterpolator``) through the data, resampled on
+Interpolation: a shape-preserving cubic (PCHIP, :mod:`.pchip`: scipy ``PchipInterpolator`` bit for bit) through the data, resampled on
 a uniform 0.05 deg grid over [-180, 180] deg; evaluation is linear on that grid (vectorised numpy,
 and the same arrays feed the numba kernels of :mod:`wt_drivetrain.aero.bem`).  Angles outside
 [-180, 180) deg wrap periodically.
@@ -142,12 +142,12 @@ def polar_from_arrays(alpha_deg, cl, cd, source: str = "<arrays>") -> Polar:
 
 
 def _make(source, a, cl, cd, header) -> Polar:
-    from scipy.interpolate import PchipInterpolator
+    from .pchip import pchip     # = scipy's PchipInterpolator bit for bit, without importing scipy.interpolate
 
     n = int(round(360.0 / GRID_STEP_DEG)) + 1
     grid = np.linspace(-180.0, 180.0, n)
-    gcl = PchipInterpolator(a, cl, extrapolate=True)(grid)
-    gcd = np.maximum(PchipInterpolator(a, cd, extrapolate=True)(grid), 0.0)
+    gcl = pchip(a, cl, grid)
+    gcd = np.maximum(pchip(a, cd, grid), 0.0)
     return Polar(source, a, cl, cd, header, -math.pi, math.radians(GRID_STEP_DEG),
                  np.ascontiguousarray(gcl), np.ascontiguousarray(gcd))
 

@@ -32,7 +32,6 @@ from pathlib import Path
 
 import numba
 import numpy as np
-from scipy.optimize import brentq
 
 from ..aero.component import aero_step_kernel
 from ..control.actuator import pitch_actuator_args, pitch_actuator_kernel
@@ -398,7 +397,6 @@ class Simulation:
     def __init__(self, config: Config, duration: float | None = None):
         from ..aero.component import AeroComponent
         from ..drivetrain import DrivetrainComponent
-        from ..generator.component import GeneratorComponent
 
         self.config = config
         self.dt = config.simulation.step
@@ -410,33 +408,15 @@ class Simulation:
         self.aero = AeroComponent(config, self.duration)
         self.pitch = float(config.operating.pitch)
         self.ratios = np.asarray(self._speed_ratios(config), float)
-        ratio = float(self.ratios[-1])
-        omega0 = config.operating.rotor_speed * RPM
-        self.initial_note = ""
-        if model.rigid_body_shape is not None:  # kinematic: spinning, absolute angles
-            self.ref_speed = 0.0
-            omega, note = self._steady_rotor_speed(omega0, ratio)
-            self.initial_note = note
-            ta0 = self._aero_torque(omega)
-            self.drivetrain.initialise(ta0, omega)
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                self.generator = GeneratorComponent(config, initial_speed=omega * ratio, warn=False)
-            from ..generator.component import check_operating_point
+        # the initial operating point: the one set-up builder the ROS nodes use too (setup_builder)
+        from ..setup_builder import start_generator, start_note, start_point
 
-            msg = check_operating_point(self.generator.machine, omega * ratio).message
-            if msg:
-                from ..generator.component import OperatingPointWarning
-
-                warnings.warn(msg, OperatingPointWarning, stacklevel=2)
-        else:  # paper: deviations about the nominal rotation
-            self.ref_speed = omega0
-            self.generator = GeneratorComponent(config, initial_speed=omega0 * ratio)
-            self.initial_note = ("paper variant: angles about the nominal rotation at "
-                                 f"{config.operating.rotor_speed:g} rpm, torques applied at t = 0")
-        if config.simulation.generator_start == "zero_flux":
-            self.generator.reset_flux()
-            self.initial_note += "; generator connected at t = 0 with zero flux (direct-on-line)"
+        sp = start_point(config, model, self.aero, self.ratios)
+        self.ref_speed = sp.ref_speed
+        if sp.kinematic:  # kinematic: spinning, absolute angles
+            self.drivetrain.initialise(sp.aero_torque, sp.omega)
+        self.generator = start_generator(config, sp)
+        self.initial_note = start_note(config, sp)
 
         self._warm_up()
 
@@ -466,13 +446,14 @@ class Simulation:
         return speed_ratios(config.drivetrain)
 
     def _aero_torque(self, omega: float) -> float:
-        return float(aero_step_kernel(0.0, omega, 0.0, self.pitch, *self.aero.kernel_args())[0])
+        from ..setup_builder import aero_torque_at
+
+        return aero_torque_at(self.aero, omega, self.pitch)
 
     def _gen_torque_steady(self, speed: float) -> float:
-        from ..generator.steady import equivalent_circuit, slip_of_speed
+        from ..setup_builder import generator_torque_steady
 
-        m = self.generator_machine()
-        return equivalent_circuit(m, slip_of_speed(m, speed)).torque
+        return generator_torque_steady(self.config, speed)
 
     def generator_machine(self):
         from ..generator.machine import machine_from_params
@@ -481,24 +462,9 @@ class Simulation:
 
     def _steady_rotor_speed(self, omega0: float, ratio: float) -> tuple[float, str]:
         """Rotor speed [rad/s] where T_aero(ω) + G·T_gen(G·ω) = 0, searched near ``omega0``."""
-        def residual(w):
-            return self._aero_torque(w) + ratio * self._gen_torque_steady(w * ratio)
+        from ..setup_builder import steady_rotor_speed
 
-        grid = omega0 * np.linspace(0.7, 1.3, 61)
-        r = np.array([residual(w) for w in grid])
-        roots = [brentq(residual, a, b, xtol=1e-12) for a, b, ra, rb in zip(grid, grid[1:], r, r[1:])
-                 if ra == 0 or ra * rb < 0]
-        # a stable equilibrium has d(residual)/dω < 0 (more speed -> net braking torque)
-        stable = [w for w in roots if residual(w * (1 + 1e-6)) < residual(w * (1 - 1e-6))]
-        if stable:
-            w = min(stable, key=lambda v: abs(v - omega0))
-            return w, f"steady operating point {w / RPM:.4f} rpm (operating.rotor_speed = {omega0 / RPM:g} rpm)"
-        warnings.warn(
-            f"no stable steady operating point within ±30 % of operating.rotor_speed = {omega0 / RPM:g} rpm "
-            f"(aero and generator torques do not balance through the gear ratio {ratio:.3f}); the run starts "
-            "at that speed with the aerodynamic torque's static twist and will accelerate or decelerate",
-            RuntimeWarning, stacklevel=3)
-        return omega0, "no steady operating point: start at operating.rotor_speed with a transient"
+        return steady_rotor_speed(self.config, self.aero, self.pitch, omega0, ratio)
 
     # --------------------------------------------------------------------------------------------
     def run(self, duration: float | None = None, *, method: str = "fused", progress: bool = False,

@@ -35,15 +35,12 @@ def control_steps(config) -> int:
     return steps(config)
 
 
-def build_setup(config):
-    """ControlledSimulation set-up (no controller object) dressed as the nodes' ``Simulation``."""
-    from ..aero.component import aero_step_kernel
-    from ..control.actuator import pitch_actuator_kernel
+def build_setup(config, kernels=("aero", "actuator", "drivetrain", "generator")):
+    """ControlledSimulation set-up (no controller object) dressed as the nodes' ``Simulation``; the
+    per-step kernels of ``kernels`` are called once on scratch copies (numba compiles / loads its cache
+    now, not inside the first step; a node warms only the kernels it calls)."""
     from ..coupling.controlled import ControlledSimulation
-    from ..drivetrain.component import drivetrain_step_kernel
     from ..drivetrain.model import speed_ratios
-    from ..drivetrain.outputs import derived_outputs_kernel, kernel_matrices
-    from ..generator.models import generator_electrical_kernel, generator_step_kernel
 
     sim = ControlledSimulation(config, controlled=True)
     sim.model = sim.drivetrain.model
@@ -51,19 +48,25 @@ def build_setup(config):
     sim.ref_speed = 0.0
     sim.pitch = float(sim.pitch0)
     sim.N = control_steps(config)
-    # warm-up on scratch copies: numba compiles / loads its cache now, not inside the first step
     dt = sim.dt
     x, g, a = sim.drivetrain.state.copy(), sim.generator.state.copy(), sim.act_state.copy()
-    Ad, b_aero, b_gen = sim.drivetrain.matrices(dt)
-    p = pitch_actuator_kernel(a, sim.pitch, dt, *sim.act_args)
-    ta = aero_step_kernel(0.0, x[8], x[0], p, *sim.aero.kernel_args())[0]
-    tg = generator_step_kernel(g, 0.0, dt, x[15], sim.initial_brake, *sim.generator.kernel_args())
-    generator_electrical_kernel(g, 0.0, x[15], *sim.generator.kernel_args())
-    drivetrain_step_kernel(x, Ad, b_aero, b_gen, ta, tg)
-    mats = kernel_matrices(sim.model)
-    ne = mats[2].shape[0]
-    derived_outputs_kernel(x, 0.0, ta, tg, 0.0, *mats, np.empty(8), np.empty(8), np.empty(8), np.empty(8),
-                           np.empty(ne), np.empty(ne))
+    if "actuator" in kernels:
+        from ..control.actuator import pitch_actuator_kernel
+
+        pitch_actuator_kernel(a, sim.pitch, dt, *sim.act_args)
+    if "aero" in kernels:
+        from ..aero.component import aero_step_kernel
+
+        aero_step_kernel(0.0, x[8], x[0], sim.pitch, *sim.aero.kernel_args())
+    if "generator" in kernels:
+        from ..generator.models import generator_electrical_kernel, generator_step_kernel
+
+        generator_step_kernel(g, 0.0, dt, x[15], sim.initial_brake, *sim.generator.kernel_args())
+        generator_electrical_kernel(g, 0.0, x[15], *sim.generator.kernel_args())
+    if "drivetrain" in kernels:         # the FOH step the component calls, and the outputs
+        from ..setup_builder import warm_drivetrain
+
+        warm_drivetrain(sim)
     return sim
 
 

@@ -58,12 +58,9 @@ class ResponderNode(WtNode):
 
     # hooks ---------------------------------------------------------------------------------------
     def build(self):
-        """The in-process solver's set-up (steady operating point, initial states): the same numbers; with a
-        controller in the loop the in-process closed loop's (coupling.controlled)."""
-        from ..coupling.solver import Simulation
-        from ._control import build_setup
-
-        return build_setup(self.config) if self.controlled else Simulation(self.config)
+        """The node's ROS-free set-up (:mod:`wt_drivetrain.setup_builder`): the in-process solver's initial
+        values, only this node's kernels warmed up; built before the go when the launcher started us gated."""
+        raise NotImplementedError
 
     def setup(self) -> None:
         """Build the component (and the command inputs)."""

@@ -28,6 +28,24 @@ from ._base import Stop, main_for
 from ._responder import ResponderNode
 
 
+NAME_KIND = "aero"
+
+
+def build(config):
+    """The aero node's ROS-free set-up (:func:`wt_drivetrain.setup_builder.aero_setup`: the values Simulation /
+    ControlledSimulation give), only the aero and actuator kernels warmed up."""
+    from ..setup_builder import aero_setup
+
+    return aero_setup(config)
+
+
+def prepare(argv) -> bool:
+    """Gate hook (``python -m wt_drivetrain.launcher gate``): build the set-up before the go."""
+    from ..setup_builder import prepare as _prepare
+
+    return _prepare(NAME_KIND, argv, build)
+
+
 class AeroNode(ResponderNode):
     NAME = "aero_node"
     OUTPUTS = (("aero_wrench", schema.WRENCH_STAMPED, 1), ("wind", schema.VECTOR3_STAMPED, 0))
@@ -38,11 +56,9 @@ class AeroNode(ResponderNode):
         return self.OUTPUTS + ((("pitch", schema.JOINT_STATE, 0),) if self.controlled else ())
 
     def build(self):
-        """Only the aero component and the pitch set-up (:func:`wt_drivetrain.setup_builder.aero_setup`: the
-        values Simulation / ControlledSimulation give), only the aero and actuator kernels warmed up."""
-        from ..setup_builder import aero_setup
+        from ..setup_builder import take
 
-        return aero_setup(self.config)
+        return take(NAME_KIND, self.config, build)
 
     def setup(self) -> None:
         self.component = self.sim.aero

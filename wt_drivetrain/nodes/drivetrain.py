@@ -26,6 +26,28 @@ from ..drivetrain.outputs import derived_outputs_kernel, kernel_matrices
 from ._base import EXIT_OK, Stop, WtNode, latest_qos, main_for, parse_wrench_torque_x, step_qos
 
 
+NAME_KIND = "drivetrain"
+
+
+def build(config):
+    """The drivetrain node's ROS-free set-up: :func:`wt_drivetrain.setup_builder.drivetrain_setup`, or with a
+    controller in the loop the closed loop's (:func:`._control.build_setup`), drive-train kernels only."""
+    from ._control import build_setup, controlled
+
+    if controlled(config):
+        return build_setup(config, kernels=("drivetrain",))
+    from ..setup_builder import drivetrain_setup
+
+    return drivetrain_setup(config)
+
+
+def prepare(argv) -> bool:
+    """Gate hook (``python -m wt_drivetrain.launcher gate``): build the set-up before the go."""
+    from ..setup_builder import prepare as _prepare
+
+    return _prepare(NAME_KIND, argv, build)
+
+
 def _jointstate(names, n: int, fields, frame_id: str = ""):
     z = [0.0] * n
     return schema.joint_state(0, names, *(z if f in fields else () for f in ("position", "velocity", "effort")),
@@ -50,18 +72,20 @@ class DrivetrainNode(WtNode):
             self.log.info(f"run_id '' : this run is {self.run_id!r} (the other nodes adopt it)")
             self.set_run_id_parameter()
 
-        from ..coupling.solver import Simulation
         from ..drivetrain import DOF_NAMES
 
         self.window = int(self.param("window", 200))
         self.rtf = float(self.param("real_time_factor", 1.0))
         if not 1 <= self.window < 1900:
             raise ValueError(f"window = {self.window!r} steps: out of range, allowed 1 .. 1899")
-        from ._control import CONTROLLER_NODE, build_setup, controlled
+        from ._control import CONTROLLER_NODE, controlled
 
-        # the solver's set-up: identical initial state (with a controller: the in-process closed loop's)
+        # the solver's set-up: identical initial state (with a controller: the in-process closed loop's), only
+        # the drive-train kernels warmed up; built before the go when the launcher started us gated
+        from ..setup_builder import take
+
         self.controlled = controlled(self.config)
-        self.sim = build_setup(self.config) if self.controlled else Simulation(self.config)
+        self.sim = take(NAME_KIND, self.config, build)
         kind = self.config.controller.kind
         self.controller_node = str(self.param("controller_node", CONTROLLER_NODE if kind in ("reference", "rosco")
                                               else ""))
@@ -69,7 +93,7 @@ class DrivetrainNode(WtNode):
         from .. import bounds
 
         # plausibility of the inputs (issue 12 item 3): rejected like NaN
-        self.bounds = {"aero": bounds.aero_torque_bound(self.config, getattr(self.sim.aero, "surface", None),
+        self.bounds = {"aero": bounds.aero_torque_bound(self.config, self.sim.surface,
                                                         self.config.simulation.duration),
                        "generator": bounds.generator_torque_bound(self.config)}
         model = self.sim.model
@@ -156,7 +180,7 @@ class DrivetrainNode(WtNode):
     # outputs ------------------------------------------------------------------------------------
     def _publish_speeds(self, k: int) -> None:
         x, t = self.x, self.t_of(k)
-        ref_speed = self.sim.ref_speed
+        ref_speed = self.ref_speed
         # exactly the in-process solver's expressions for the aero / generator inputs
         self.v_sp_pos[0] = x[0] + ref_speed * self.s_hub * t
         self.v_sp_pos[1] = x[7] + ref_speed * self.s_gen * t

@@ -25,11 +25,38 @@ from ._base import Stop, main_for
 from ._responder import ResponderNode
 
 
+NAME_KIND = "generator"
+
+
+def build(config):
+    """The generator node's ROS-free set-up: :func:`wt_drivetrain.setup_builder.generator_setup`, or with a
+    controller in the loop the closed loop's (:func:`._control.build_setup`), generator kernels only."""
+    from ._control import build_setup, controlled
+
+    if controlled(config):
+        return build_setup(config, kernels=("generator",))
+    from ..setup_builder import generator_setup
+
+    return generator_setup(config)
+
+
+def prepare(argv) -> bool:
+    """Gate hook (``python -m wt_drivetrain.launcher gate``): build the set-up before the go."""
+    from ..setup_builder import prepare as _prepare
+
+    return _prepare(NAME_KIND, argv, build)
+
+
 class GeneratorNode(ResponderNode):
     NAME = "generator_node"
     OUTPUTS = (("generator_wrench", schema.WRENCH_STAMPED, 1), ("electrical", schema.JOINT_STATE, 0))
 
     MEASUREMENTS = ("generator_wrench", "electrical")
+
+    def build(self):
+        from ..setup_builder import take
+
+        return take(NAME_KIND, self.config, build)
 
     def setup(self) -> None:
         self.component = self.sim.generator
