@@ -128,6 +128,11 @@ def test_waiting_node_is_inspectable_and_refuses_a_twin():
     moved = None
     try:
         lines = _wait_output(dt_proc, "waiting:", 120)
+        # the probe's view of the graph follows discovery (0.5 s or ~3 s here, docs/ros.md "Start-up and exit"),
+        # which the node's now short set-up no longer hides
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and ("drivetrain_node", "/wt") not in probe.nodes():
+            time.sleep(0.2)
         assert ("drivetrain_node", "/wt") in probe.nodes()
         c = probe.client("/wt/drivetrain_node")
         for _ in range(3):

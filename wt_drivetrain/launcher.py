@@ -158,6 +158,7 @@ def _gate_main(argv: list[str]) -> int:
     prepare = getattr(mod, "prepare", None)            # and build its ROS-free set-up (setup_builder.prepare)
     if prepare is not None:
         prepare(argv[1:])
+    _preload_messages(getattr(mod, "MESSAGES", ()))
 
     line = sys.stdin.readline().split()
     if not line or line[0] != "go":
@@ -168,6 +169,25 @@ def _gate_main(argv: list[str]) -> int:
         signal.signal(s, h)
     sys.argv = [module] + argv[1:]
     return int(mod.main() or 0)
+
+
+#: message types every node loads (parameter events, rosout, /diagnostics, /clock of the TimeSource)
+GATE_MESSAGES = ("rcl_interfaces/msg/ParameterEvent", "rcl_interfaces/msg/Log", "diagnostic_msgs/msg/DiagnosticArray",
+                 "rosgraph_msgs/msg/Clock", "sensor_msgs/msg/JointState", "std_msgs/msg/Header")
+
+
+def _preload_messages(extra) -> None:
+    """Load the type support of the node's message types before the go (about 0.25 s of a node's start-up
+    after the go otherwise); no ROS context is needed for it."""
+    from rclpy.type_support import check_for_type_support
+
+    from .nodes._base import message_class
+
+    for name in GATE_MESSAGES + tuple(extra):
+        try:
+            check_for_type_support(message_class(name))
+        except Exception:  # noqa: BLE001 - only a head start: the node loads (and reports) it again
+            pass
 
 
 # ----------------------------------------------------------------------------------------------

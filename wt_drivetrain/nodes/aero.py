@@ -29,6 +29,8 @@ from ._responder import ResponderNode
 
 
 NAME_KIND = "aero"
+#: message types the launcher's gate loads before the go (besides launcher.GATE_MESSAGES)
+MESSAGES = ("geometry_msgs/msg/WrenchStamped", "geometry_msgs/msg/Vector3Stamped")
 
 
 def build(config):

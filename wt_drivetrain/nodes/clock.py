@@ -75,7 +75,8 @@ class ClockNode(WtNode):
                 self.check_signal()
                 if self.loop.spin_once(0.05):
                     last = time.monotonic()
-                    time.sleep(0.002)           # off the critical path: batch the states
+                    time.sleep(0.002)           # off the critical path: batch the states, then take them all
+                    self.loop.poll()            # (one state per wake-up fell behind the lockstep: ~1 s at the end)
                 elif self.last_k >= 0 and time.monotonic() - last > self.timeout + STALL_MARGIN_S:
                     raise Stop(1, f"no drivetrain state after t={self.last_k * self.dt:.6f} s within "
                                   f"{self.timeout + STALL_MARGIN_S:g} s (drivetrain_node stalled or died)")

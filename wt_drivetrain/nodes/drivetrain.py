@@ -27,6 +27,8 @@ from ._base import EXIT_OK, Stop, WtNode, latest_qos, main_for, parse_wrench_tor
 
 
 NAME_KIND = "drivetrain"
+#: message types the launcher's gate loads before the go (besides launcher.GATE_MESSAGES)
+MESSAGES = ("geometry_msgs/msg/WrenchStamped",)
 
 
 def build(config):

@@ -26,6 +26,8 @@ from ._responder import ResponderNode
 
 
 NAME_KIND = "generator"
+#: message types the launcher's gate loads before the go (besides launcher.GATE_MESSAGES)
+MESSAGES = ("geometry_msgs/msg/WrenchStamped",)
 
 
 def build(config):
