@@ -234,12 +234,13 @@ class DrivetrainNode(WtNode):
         readers = [(self.p_speeds, 2, "aero_node, generator_node")]
         if self.record:
             readers += [(self.p_tor, 1, "recorder_node"), (self.p_loads, 1, "recorder_node")]
-        if self.record or self.controlled:
-            # joint_states: clock (+ recorder) (+ the controller: named, or one more reader if external)
-            who = ["clock_node"] + (["recorder_node"] if self.record else [])
-            if self.controlled and self.controller_node:
-                who.append(self.controller_node)
-            readers.append((self.p_js, 1 + int(self.record) + int(self.controlled), ", ".join(who)))
+        # joint_states: clock (always: it follows this topic, whose volatile QoS gives a late reader nothing of
+        # what was published before it matched -- seen once the nodes started faster: the clock missed every
+        # state and never finished) (+ recorder) (+ the controller: named, or one more reader if external)
+        who = ["clock_node"] + (["recorder_node"] if self.record else [])
+        if self.controlled and self.controller_node:
+            who.append(self.controller_node)
+        readers.append((self.p_js, 1 + int(self.record) + int(self.controlled), ", ".join(who)))
         self.wait_for_readers(readers)
         self.log.info(f"inputs: {self.topic('aero_wrench')} (aero_node), {self.topic('generator_wrench')} "
                       f"(generator_node); lockstep, {n} steps of {self.dt:g} s"
