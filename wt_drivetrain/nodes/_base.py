@@ -564,12 +564,8 @@ class WtNode:
         :data:`RELEASE_LINGER_S`), whichever way the run ended.  Subclasses extend it (the recorder
         finalises its bag)."""
         self.drop_subscriptions()
-        # a completed run waits for its slowest reader (a loaded recorder) up to the run's stall timeout:
-        # the wait ends as soon as every sample is acknowledged, and a reader that went away unmatches;
-        # a stopped run (signal, orphan, error) waits RELEASE_LINGER_S only, so it ends promptly
-        bound = max(RELEASE_LINGER_S, getattr(self, "timeout", 0.0)) if code == 0 else RELEASE_LINGER_S
         with contextlib.suppress(Exception):
-            self.linger(self.data_publishers(), bound)
+            self.linger(self.data_publishers(), RELEASE_LINGER_S)
         with contextlib.suppress(Exception):
             self.linger([self._diag_pub], 0.1)
 
@@ -602,9 +598,9 @@ class WtNode:
                 rclpy.shutdown()
 
 
-#: seconds a stopped node waits at exit for its readers to acknowledge what it published
-#: (:meth:`WtNode.release`; after a completed run: up to the ``timeout`` parameter). 1 s lost the last
-#: ~50 states of a recorded run when two test suites and CPU hogs loaded the machine (recorder behind).
+#: seconds a node waits at exit for its readers to acknowledge what it published (:meth:`WtNode.release`;
+#: a reader that exited may stay matched longer, docs/ros.md "Start-up and exit"). A recorded lockstep
+#: run does not rely on it: the drivetrain waits for the recorder's acknowledgement of the last step.
 RELEASE_LINGER_S = 1.0
 
 #: seconds given to DDS to announce the removal of a node's readers (:meth:`WtNode.drop_subscriptions`)

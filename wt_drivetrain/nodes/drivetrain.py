@@ -268,6 +268,11 @@ class DrivetrainNode(WtNode):
             self.diagnostics(0, "running")
         self.k = n
         self._publish_state(n, self.x, ta, tg)
+        if self.record:
+            # the recorder has every message of the run before we may exit: a loaded recorder ran ~50 steps
+            # behind when two test suites shared the machine, and the 1 s release linger lost those states
+            self._wait(lambda: f"recorder acknowledgement of the last step on {self.topic('recorder_ack')} "
+                               f"(recorder_node)", lambda: self.ack_k >= n, n)
         wall = time.monotonic() - t0
         self.log.info(f"RUN-SUMMARY steps={n} wall={wall:.4f} steps_per_s={n / wall:.1f} "
                       f"rejected={self.stats['rejected']} window_waits={self.stats['window_waits']}")
