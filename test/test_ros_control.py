@@ -190,9 +190,10 @@ def test_stalled_controller_hold(tmp_path):
     for node in ("aero_node", "generator_node"):
         st = res.stats[node]
         assert st["hold_waits"] == 1, st                # one timeout waited, not ten
-        # the 10 stalled instants held; at most one more while the first answer after the stall is in flight
-        # (holding does not wait, so that answer may come after its instant: counted late, never applied)
-        assert 10 <= st["held_commands"] <= 11, st
+        # the 10 stalled instants held; a few more while the first answers after the stall are in flight
+        # (holding does not wait, so on a loaded machine they may come after their instants: counted late,
+        # never applied; seen: 1 on an idle machine, 2 in CI)
+        assert 10 <= st["held_commands"] <= 15, st
         assert st["held_commands"] - 10 == st["late_commands"], st
     assert any("holding the last command" in l for l in res.logs["aero_node"])
     assert any("answers again" in l for l in res.logs["aero_node"])

@@ -350,6 +350,7 @@ class RecorderNode(WtNode):
     def run(self) -> int:
         self.log.info(f"recording {len(self.subscribed)} topics to {self.path}")
         last_progress = time.monotonic()
+        last_steps = 0
         try:
             while True:
                 self.check_signal()
@@ -359,8 +360,12 @@ class RecorderNode(WtNode):
                 got += self.loop.poll()
                 now = time.monotonic()
                 if got:
-                    last_progress = now
                     self.stats["messages"] = sum(self.counts().values()) + len(self.pending)
+                    # progress = a new per-step message (not /diagnostics: our own status comes back every
+                    # second, which kept a real-time recording whose last states were dropped from ending)
+                    m = self._step_messages()
+                    if m != last_steps:
+                        last_progress, last_steps = now, m
                 if self.split:
                     self._check_split(now)
                 if self.record and self.mode == "lockstep":
