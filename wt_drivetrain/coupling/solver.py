@@ -685,8 +685,9 @@ def warm_up(config_paths=None) -> None:
     split(z8, np.empty(2, np.uint8), i2.copy(), i2.copy())
     gather(z8, i2, 4, np.arange(2, dtype=np.int64), z8[:2], np.empty((2, 4), np.uint8))
     fields(z8, i2, i2.copy(), i2.copy(), i2.copy())
-    extract(z8, i2, np.arange(2, dtype=np.int64), z8[:2], np.arange(2, dtype=np.int64), 0, 4, np.empty((2, 2)),
-            i2.copy())
+    # out8: the uint8 view of a (2 messages, 2 float64 fields) output, as Block.extract passes it
+    extract(z8, i2, np.arange(2, dtype=np.int64), z8[:2], np.arange(2, dtype=np.int64), 0, 4,
+            np.empty((2, 2)).view(np.uint8).reshape(2, 16), i2.copy())
 
 
 def simulate(config: Config, duration: float | None = None, **kw) -> SimulationResult:
