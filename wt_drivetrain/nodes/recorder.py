@@ -380,7 +380,7 @@ class RecorderNode(WtNode):
                     while time.monotonic() < end:
                         self.loop.spin_once(0.05)
                     break
-                if self.mode == "realtime" and self.last_k and now - last_progress > 2.0:
+                if self.mode == "realtime" and last_steps and now - last_progress > 2.0:
                     # real time: the publishers are done; a lost last message must not stall us
                     tail = {t: f - self.last_k.get(t, -1) for t, f in self.final.items()
                             if self.last_k.get(t, -1) < f and (t == "/clock" or t in self.dt_topics)}
@@ -391,7 +391,7 @@ class RecorderNode(WtNode):
                         self.gaps[t] = self.gaps.get(t, 0) + c
                     self.log.warning(f"real time: no message for 2 s, ending; missing at the end: {tail or 'none'}")
                     break
-                if self.mode == "lockstep" and self.last_k and now - last_progress > self.timeout + 5:
+                if self.mode == "lockstep" and last_steps and now - last_progress > self.timeout + 5:
                     missing = [f"{t} (last t={self.last_k.get(t, -1) * self.dt:.6f} s)" for t, f in self.final.items()
                                if self.last_k.get(t, -1) < f]
                     raise Stop(1, f"recording stalled {self.timeout + 5:g} s; incomplete: {', '.join(missing)}")
