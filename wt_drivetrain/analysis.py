@@ -270,8 +270,7 @@ def prominent_peaks(f: np.ndarray, amp: np.ndarray, n: int = 6, fmin: float = 0.
     bg = background(a)
     i = np.arange(1, len(a) - 1)
     ai = a[1:-1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(bg[1:-1] > 0, ai / np.where(bg[1:-1] > 0, bg[1:-1], 1.0), np.inf)
+    ratio = np.divide(ai, bg[1:-1], out=np.full_like(ai, np.inf), where=bg[1:-1] > 0)
     # the smallest window (+-separation_bins) lies inside every bin's window: a necessary condition
     padded = np.concatenate([np.full(separation_bins, -np.inf), a, np.full(separation_bins, -np.inf)])
     near = np.lib.stride_tricks.sliding_window_view(padded, 2 * separation_bins + 1).max(axis=1)[1:-1]
