@@ -96,6 +96,66 @@ def lockstep(duration: float = 10.0) -> dict:
                 "recorder_cpu_s": cpu, "steps": res.steps}
 
 
+def param_latency(duration: float = 5.0) -> dict:
+    """Seconds for aero_node to answer ``get_parameters`` (what ``ros2 param get`` sends) during a recorded
+    lockstep run at full speed: a plain rclpy client of its own context, one request after the other from the
+    first step to the run's summary; median and worst (issue 11: within 1 s at all times)."""
+    import threading
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter_client import AsyncParameterClient
+
+    from wt_drivetrain.launcher import Launcher
+
+    env = _env()
+    with tempfile.TemporaryDirectory() as tmp:
+        launcher = Launcher([REPO / "config" / "paper.yaml"], duration=duration, record=Path(tmp) / "b.mcap",
+                            env=env, quiet=True, isolate=False)
+        ctx = rclpy.Context()
+        rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
+        node = Node("bench_param_probe", context=ctx)
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        box: dict = {}
+        th = threading.Thread(target=lambda: box.setdefault("res", launcher.run()))
+        th.start()
+        lat, missed = [], 0
+        try:
+            client = None
+            while th.is_alive():
+                dtn = next((n for n in launcher.nodes if n.name == "drivetrain_node"), None)
+                lines = dtn.lines if dtn else []
+                if any("RUN-SUMMARY" in l for l in lines):
+                    break
+                if not any("inputs:" in l for l in lines):
+                    time.sleep(0.05)
+                    continue
+                if client is None:
+                    client = AsyncParameterClient(node, "/wt/aero_node")
+                    client.wait_for_services(timeout_sec=30.0)
+                t0 = time.perf_counter()
+                fut = client.get_parameters(["simulation.step", "mode"])
+                ex.spin_until_future_complete(fut, timeout_sec=5.0)
+                if fut.done():
+                    lat.append(time.perf_counter() - t0)
+                else:
+                    missed += 1
+        finally:
+            th.join(300)
+            ex.shutdown()
+            node.destroy_node()
+            ctx.try_shutdown()
+    res = box.get("res")
+    if res is None or not res.ok:
+        raise RuntimeError(getattr(res, "message", "launch did not finish"))
+    lat.sort()
+    if not lat:
+        raise RuntimeError("no parameter request answered mid-run")
+    return {"median": lat[len(lat) // 2], "max": lat[-1], "n": len(lat), "missed": missed}
+
+
 FLOOR = r"""
 import rclpy
 from rclpy.node import Node
@@ -152,6 +212,7 @@ def run() -> list[dict]:
     se = startup_exit()
     rt = ping_pong()
     ls = lockstep()
+    pl = param_latency()
     w = ls["run_wall"]
     starts = ", ".join(f"{r['startup']:.2f}" for r in se["all"])
     exits = ", ".join(f"{r['exit']:.2f}" for r in se["all"])
@@ -172,6 +233,9 @@ def run() -> list[dict]:
         {"name": "lockstep full system with recorder", "value": ls["steps_per_s"], "unit": "steps/s",
          "note": f"{note}; target >= 1000 (real time at 1 kHz); {1e3 / ls['steps_per_s']:.3f} ms/step vs "
                  f"{rt:.3f} ms round trip"},
+        {"name": "parameter answer mid-run (get_parameters to aero_node), worst", "value": pl["max"] * 1e3,
+         "unit": "ms", "note": f"{pl['n']} requests back to back during a recorded 5 s lockstep run, median "
+                              f"{pl['median'] * 1e3:.1f} ms, {pl['missed']} unanswered within 5 s; target <= 1000 ms"},
         {"name": "recorder throughput", "value": ls["messages"] / w, "unit": "messages/s",
          "note": f"{ls['messages']} messages in {w:.2f} s of lockstep run (zero loss: counts checked in tests)"},
         {"name": "recorder throughput (bag bytes, zstd)", "value": ls["bytes"] / w / 1e6, "unit": "MB/s",
