@@ -35,7 +35,8 @@ pytest.importorskip("rclpy")
 WT = str(Path(sys.prefix) / "bin" / "wt-drivetrain")
 #: a SIGKILLed launcher's nodes are gone within this [s]: issue 12 asks them to notice within 2 s and exit
 #: (the recorder finalising its bag); 1 s more for that exit on a loaded machine (measured 2.7 s at load 20
-#: on 2 cores with ros-core's nodes; main's nodes took 4.8 s, waiting for acknowledgements)
+#: on 2 cores with ros-core's nodes; main's nodes took 4.8 s, waiting for acknowledgements). The idle
+#: figure is a benchmark (bench_ros.py ``orphan_exit``: 1.26 s for the last of five, 2026-12-16)
 ORPHAN_LIMIT_S = 3.0
 START_TIMEOUT_S = 240.0          # launch -> first step on a loaded machine (numba cache on first use)
 
@@ -263,6 +264,7 @@ def test_sigkilled_launcher_leaves_no_process_and_a_finalised_bag(ros_env, tmp_p
             time.sleep(0.02)
         assert not left, f"still running 30 s after the launcher's SIGKILL: {left}"
         slowest = max(gone_at.values())
+        print("orphans gone after (s):", sorted(round(v, 3) for v in gone_at.values()))
         assert slowest <= ORPHAN_LIMIT_S, f"last node gone {slowest:.2f} s after the launcher's SIGKILL"
     finally:
         run.cleanup()

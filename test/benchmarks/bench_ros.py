@@ -150,10 +150,71 @@ def param_latency(duration: float = 5.0) -> dict:
     res = box.get("res")
     if res is None or not res.ok:
         raise RuntimeError(getattr(res, "message", "launch did not finish"))
-    lat.sort()
-    if not lat:
-        raise RuntimeError("no parameter request answered mid-run")
-    return {"median": lat[len(lat) // 2], "max": lat[-1], "n": len(lat), "missed": missed}
+    if len(lat) < 2:
+        raise RuntimeError("fewer than two parameter requests answered mid-run")
+    first, rest = lat[0], sorted(lat[1:])
+    return {"median": rest[len(rest) // 2], "max": max(lat), "max_rest": rest[-1], "first": first,
+            "n": len(lat), "missed": missed}
+
+
+def _descendants(pid: int) -> set[int]:
+    parents = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                parents[int(d.name)] = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, ValueError, IndexError):
+                pass
+    out, todo = set(), [pid]
+    while todo:
+        p = todo.pop()
+        for c, pp in parents.items():
+            if pp == p and c not in out:
+                out.add(c)
+                todo.append(c)
+    return out
+
+
+def orphan_exit() -> dict:
+    """``wt-drivetrain launch --record`` SIGKILLed mid-run (issue 12 item 2): seconds from the kill to each
+    node process gone (they notice the re-parenting, stop as on SIGTERM, the recorder finalises its bag)."""
+    wt = str(Path(sys.prefix) / "bin" / "wt-drivetrain")
+    with tempfile.TemporaryDirectory() as tmp:
+        bag = Path(tmp) / "killed.mcap"
+        proc = subprocess.Popen([wt, "launch", str(REPO / "config" / "paper.yaml"), "--duration", "600",
+                                 "--record", str(bag), "--isolate"], env=_env(), stdout=subprocess.DEVNULL,
+                                stderr=subprocess.PIPE, text=True)
+        try:
+            for line in proc.stderr:
+                if "]: inputs: " in line:
+                    break
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 60 and (not bag.exists() or bag.stat().st_size < 200_000):
+                time.sleep(0.05)
+            kids = _descendants(proc.pid)
+            proc.kill()
+            t_kill = time.monotonic()
+            gone, left = {}, set(kids)
+            while left and time.monotonic() - t_kill < 30:
+                for p in list(left):
+                    if not Path(f"/proc/{p}").exists() or "zombie" in _state(p):
+                        gone[p] = time.monotonic() - t_kill
+                        left.discard(p)
+                time.sleep(0.01)
+            if left:
+                raise RuntimeError(f"{len(left)} node processes alive 30 s after the launcher's SIGKILL")
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+            proc.wait()
+        return {"slowest": max(gone.values()), "all": sorted(gone.values()), "bag": bag.stat().st_size}
+
+
+def _state(pid: int) -> str:
+    try:
+        return "zombie" if (Path(f"/proc/{pid}") / "stat").read_text().rsplit(")", 1)[1].split()[0] == "Z" else ""
+    except (OSError, IndexError):
+        return "zombie"
 
 
 FLOOR = r"""
@@ -213,6 +274,7 @@ def run() -> list[dict]:
     rt = ping_pong()
     ls = lockstep()
     pl = param_latency()
+    orphan = orphan_exit()
     w = ls["run_wall"]
     starts = ", ".join(f"{r['startup']:.2f}" for r in se["all"])
     exits = ", ".join(f"{r['exit']:.2f}" for r in se["all"])
@@ -234,8 +296,14 @@ def run() -> list[dict]:
          "note": f"{note}; target >= 1000 (real time at 1 kHz); {1e3 / ls['steps_per_s']:.3f} ms/step vs "
                  f"{rt:.3f} ms round trip"},
         {"name": "parameter answer mid-run (get_parameters to aero_node), worst", "value": pl["max"] * 1e3,
-         "unit": "ms", "note": f"{pl['n']} requests back to back during a recorded 5 s lockstep run, median "
-                              f"{pl['median'] * 1e3:.1f} ms, {pl['missed']} unanswered within 5 s; target <= 1000 ms"},
+         "unit": "ms", "note": f"{pl['n']} requests back to back during a recorded 5 s lockstep run: first "
+                              f"{pl['first'] * 1e3:.0f} ms, then median {pl['median'] * 1e3:.1f} ms, worst "
+                              f"{pl['max_rest'] * 1e3:.0f} ms; {pl['missed']} unanswered within 5 s; "
+                              f"target <= 1000 ms"},
+        {"name": "orphans: launcher SIGKILLed mid-run -> last node process gone", "value": orphan["slowest"],
+         "unit": "s", "note": f"recorded 600 s run killed after its first 200 kB of bag; each node: "
+                              f"{', '.join(f'{v:.2f}' for v in orphan['all'])} s; target: notice within 2 s "
+                              f"and exit (issue 12 item 2)"},
         {"name": "recorder throughput", "value": ls["messages"] / w, "unit": "messages/s",
          "note": f"{ls['messages']} messages in {w:.2f} s of lockstep run (zero loss: counts checked in tests)"},
         {"name": "recorder throughput (bag bytes, zstd)", "value": ls["bytes"] / w / 1e6, "unit": "MB/s",
