@@ -13,6 +13,7 @@ Run: ros2 run my_controller controller_node --ros-args -r __ns:=/wt
 """
 import rclpy
 from geometry_msgs.msg import WrenchStamped
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
 from sensor_msgs.msg import JointState
@@ -50,12 +51,17 @@ class ControllerNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = ControllerNode()
+    # as ros2/examples: Ctrl-C (SIGINT) or a shutdown from outside (SIGTERM) ends the node without a traceback
+    node = None
     try:
+        rclpy.init(args=args)
+        node = ControllerNode()
         rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
 
 
