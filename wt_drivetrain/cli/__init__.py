@@ -15,8 +15,6 @@ import sys
 import time
 import traceback
 
-from ..analysis import AnalysisError
-from ..bags import BagError
 from ..params import ConfigError
 
 
@@ -31,6 +29,17 @@ _USER_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EACCES, errno.EPE
 
 #: errno values of a failed write (the output it was writing is incomplete)
 _WRITE_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EIO}
+
+
+def _loaded_errors() -> tuple[type[BaseException], ...]:
+    """The user-input errors of the bag and analysis modules, if a command imported them (they are not
+    imported up front: ``wt-drivetrain --help`` and the config commands need neither)."""
+    out = []
+    for module, name in (("wt_drivetrain.bags", "BagError"), ("wt_drivetrain.analysis", "AnalysisError")):
+        m = sys.modules.get(module)
+        if m is not None and hasattr(m, name):
+            out.append(getattr(m, name))
+    return tuple(out)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -79,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
         code = int(args.func(args) or 0)
         sys.stdout.flush()  # a closed pipe shows here, inside the handlers, not at interpreter exit
         return code
-    except (ConfigError, UsageError, BagError, AnalysisError) as exc:
+    except (ConfigError, UsageError, *_loaded_errors()) as exc:   # evaluated when an exception is matched
         print(f"{command}: error: {exc}", file=sys.stderr)
         return 2
     except BrokenPipeError:
