@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import importlib.util
+import os
 import platform
 import sys
 import traceback
@@ -17,15 +18,20 @@ HERE = Path(__file__).resolve().parent
 NOTES = [
     "- Machine load matters: the ROS figures (round trip, lockstep steps/s) are from the same run and "
     "drop by up to half when other processes share the 2 cores.",
-    "- Speed-up over `solve_ivp` at equal accuracy is below the 50x the issue hoped for. At the accuracy "
-    "of the fixed-step scheme (about 1e-3 of the dynamic range, set by the first-order torque exchange "
-    "that the ROS lockstep uses too) scipy's Radau with step-size control takes large steps, because the "
-    "excitation is smooth; the gap grows with excitation bandwidth (turbulence, shear, tower shadow: "
-    "about 13x) and with the accuracy asked of the reference. The fixed step is what makes the "
-    "simulation real-time capable, deterministic and identical to the distributed ROS run.",
+    "- Speed-up over `solve_ivp` at equal accuracy: scipy's Radau with step-size control takes large steps "
+    "when the excitation is smooth, so the ratio depends on the excitation bandwidth and on the accuracy "
+    "asked of the reference (both are in the rows). The fixed step is what makes the simulation real-time "
+    "capable, deterministic and identical to the distributed ROS run.",
+    "- A full run takes ~15 min; the load average at the start of each module is printed beside its name "
+    "in the `make bench` log (other work on the machine lowers the speed figures; ratios within one "
+    "module compare).",
     "- The surface build is paid once per rotor/polar/solver version: later processes read it from "
     "the disk cache (`~/.cache/wt_drivetrain`).",
 ]
+
+
+#: BENCHMARKS.md from this heading on is written by hand and kept by ``make bench``
+HAND_MARKER = "## Measured by hand"
 
 
 def machine() -> str:
@@ -55,12 +61,14 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     sys.path.insert(0, str(HERE.parents[1]))
     rows, failed = [], []
+    loads: dict[str, float] = {}
     for path in sorted(HERE.glob("bench_*.py")):
         if a.only and path.stem not in a.only and path.stem.removeprefix("bench_") not in a.only:
             continue
         spec = importlib.util.spec_from_file_location(path.stem, path)
         mod = importlib.util.module_from_spec(spec)
-        print(f"== {path.stem}", flush=True)
+        print(f"== {path.stem} (load average {os.getloadavg()[0]:.1f})", flush=True)
+        loads[path.stem.removeprefix("bench_")] = os.getloadavg()[0]
         try:
             spec.loader.exec_module(mod)
             for r in mod.run():
@@ -79,11 +87,19 @@ def main(argv: list[str] | None = None) -> int:
         "|---|---|---|---|---|",
     ]
     lines += [f"| {t} | {r['name']} | {r['value']:.4g} | {r['unit']} | {r.get('note', '')} |" for t, r in rows]
-    lines += ["", "## Notes", "", *NOTES]
+    lines += ["", "Load average (1 min) when each module started: "
+              + ", ".join(f"{k} {v:.1f}" for k, v in loads.items()) + f" ({os.cpu_count()} cores).",
+              "", "## Notes", "", *NOTES]
     if failed:
         lines += ["", "Failed: " + ", ".join(failed)]
     if a.out:
-        a.out.write_text("\n".join(lines) + "\n")
+        # hand-measured sections (after HAND_MARKER) are the record of earlier work: kept as they are
+        hand = ""
+        if a.out.exists():
+            old = a.out.read_text()
+            if HAND_MARKER in old:
+                hand = old[old.index(HAND_MARKER):]
+        a.out.write_text("\n".join(lines) + "\n" + ("\n" + hand if hand else ""))
         print(f"wrote {a.out}")
     return 1 if failed else 0
 
