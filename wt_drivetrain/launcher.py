@@ -349,6 +349,60 @@ def ros_environment(env: dict[str, str] | None = None) -> dict[str, str]:
     return env
 
 
+#: Fast DDS participant/writer profile the launcher gives its node and probe processes when the user has set
+#: none (:func:`discovery_profile`): timing only, the wire protocol and every QoS of ours are unchanged.
+#: Measured (docs/ros.md "Start-up and exit"): with Fast DDS's defaults (5 initial announcements 0.1 s apart,
+#: then one every 3 s) a participant that starts after another's burst is often found only at the next
+#: periodic announcement, 2-3 s later; a reliable writer's heartbeat (every 3 s) also paces the
+#: acknowledgements a node waits for at exit.
+FASTDDS_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
+<!-- written by wt-drivetrain launch (wt_drivetrain/launcher.py FASTDDS_PROFILE); timing only -->
+<dds xmlns="http://www.eprosima.com">
+  <profiles>
+    <participant profile_name="wt_drivetrain_launch" is_default_profile="true">
+      <rtps>
+        <builtin>
+          <discovery_config>
+            <initialAnnouncements>
+              <count>20</count>
+              <period><sec>0</sec><nanosec>100000000</nanosec></period>
+            </initialAnnouncements>
+            <leaseAnnouncement><sec>0</sec><nanosec>500000000</nanosec></leaseAnnouncement>
+          </discovery_config>
+        </builtin>
+      </rtps>
+    </participant>
+    <data_writer profile_name="wt_drivetrain_launch_writer" is_default_profile="true">
+      <times>
+        <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
+      </times>
+    </data_writer>
+  </profiles>
+</dds>
+"""
+#: the variables / files through which Fast DDS takes a user's XML profile (then the launcher sets none)
+FASTDDS_PROFILE_VARS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+FASTDDS_PROFILE_FILES = ("DEFAULT_FASTRTPS_PROFILES.xml", "DEFAULT_FASTDDS_PROFILES.xml")
+
+
+def discovery_profile(env: dict[str, str], directory: Path) -> Path | None:
+    """Write :data:`FASTDDS_PROFILE` into ``directory`` and point ``env`` at it when the RMW is Fast DDS
+    (``RMW_IMPLEMENTATION`` unset or rmw_fastrtps_*) and the user has no profile of their own (none of
+    :data:`FASTDDS_PROFILE_VARS` set, no :data:`FASTDDS_PROFILE_FILES` in the working directory, no
+    ``WT_DRIVETRAIN_FASTDDS_PROFILE=0``); returns the file, or None when nothing was set."""
+    rmw = env.get("RMW_IMPLEMENTATION", "")
+    if rmw and not rmw.startswith("rmw_fastrtps"):
+        return None
+    if any(env.get(v) for v in FASTDDS_PROFILE_VARS) or env.get("WT_DRIVETRAIN_FASTDDS_PROFILE", "1") == "0":
+        return None
+    if any(Path(f).is_file() for f in FASTDDS_PROFILE_FILES):
+        return None
+    path = Path(directory) / "wt_drivetrain_fastdds.xml"
+    path.write_text(FASTDDS_PROFILE)
+    env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(path)
+    return path
+
+
 def random_domain(avoid: Sequence[str | int] = ()) -> int:
     """A random ROS_DOMAIN_ID in 10..99 (valid for Linux's default port mapping), not in ``avoid``."""
     rnd = random.SystemRandom()
@@ -501,6 +555,10 @@ class Launcher:
         import tempfile
 
         self._tmp = tempfile.TemporaryDirectory(prefix="wt_launch_")
+        #: our nodes' and the probe's environment: + the Fast DDS timing profile unless the user has one
+        #: (the external controller, the user's process, gets ``self.env`` as given)
+        self.node_env = dict(self.env)
+        self.fastdds_profile = discovery_profile(self.node_env, Path(self._tmp.name))
         for n in names:
             settings = dict(common)
             if n == "recorder_node":
@@ -554,14 +612,15 @@ class Launcher:
         return self.nodes + ([self.external] if self.external is not None else [])
 
     def _spawn(self, n: NodeProcess, gated: bool) -> None:
-        n.proc = subprocess.Popen(n.argv, env=self.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+        env = self.node_env if gated else self.env
+        n.proc = subprocess.Popen(n.argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                   stdin=subprocess.PIPE if gated else subprocess.DEVNULL, text=True, bufsize=1,
                                   preexec_fn=_child_setup(os.getpid()))
         n.started = time.monotonic()
         threading.Thread(target=self._pump, args=(n,), daemon=True).start()
 
     def _start_probe(self, domain: str) -> subprocess.Popen:
-        env = dict(self.env, ROS_DOMAIN_ID=str(domain))
+        env = dict(self.node_env, ROS_DOMAIN_ID=str(domain))
         return subprocess.Popen([sys.executable, "-m", "wt_drivetrain.launcher", "probe", self.namespace],
                                 env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
                                 text=True, preexec_fn=_child_setup(os.getpid()))

@@ -554,9 +554,35 @@ class WtNode:
                 self.loop.spin_once(0.01)
 
     def data_publishers(self) -> list:
-        """Publishers whose samples readers must have before the process ends (not /diagnostics)."""
-        return [p for p in self.node.publishers if p is not self._diag_pub
+        """Publishers whose samples readers must have before the process ends (not /diagnostics), less those
+        whose every reader in the graph has the last sample by the run's protocol (:attr:`delivered`)."""
+        pubs = [p for p in self.node.publishers if p is not self._diag_pub
                 and p.topic_name not in ("/rosout", "/parameter_events")]
+        return [p for p in pubs if not self._delivered_to_all(p)] if self.delivered else pubs
+
+    #: per topic: the reader nodes (names, in this node's namespace) that have shown through the run's protocol
+    #: that they hold the topic's last sample (reliable readers get the samples in order, so all of them); set
+    #: by a node at the end of a completed run.  :meth:`release` does not linger on a publisher whose every
+    #: graph reader is in it: a reader that has destroyed its subscription stays matched for a while and never
+    #: acknowledges (docs/ros.md "Start-up and exit").  Any other reader (``ros2 topic echo``) keeps the linger.
+    delivered: dict[str, frozenset] = {}
+
+    def _delivered_to_all(self, pub) -> bool:
+        names = self.delivered.get(pub.topic_name)
+        if not names:
+            return False
+        infos = self.node.get_subscriptions_info_by_topic(pub.topic_name)
+        return pub.get_subscription_count() <= len(infos) and all(
+            i.node_name in names and i.node_namespace == self.namespace for i in infos)
+
+    def wait_sim_time(self, t_ns: int, timeout_s: float) -> bool:
+        """Serve the executor until this node's ROS clock (``/clock`` with ``use_sim_time``) reaches ``t_ns``,
+        at most ``timeout_s``; False when it did not (or the node does not follow /clock)."""
+        clock = self.node.get_clock()
+        deadline = time.monotonic() + timeout_s
+        while clock.ros_time_is_active and clock.now().nanoseconds < t_ns and time.monotonic() < deadline:
+            self.loop.spin_once(0.01)
+        return clock.ros_time_is_active and clock.now().nanoseconds >= t_ns
 
     def release(self, code: int = 0) -> None:
         """Finish everything the node owes before the process may end (no ROS teardown): every

@@ -45,9 +45,40 @@ class ResponderNode(WtNode):
         from .. import bounds
 
         self.speed_bounds = bounds.speed_bounds(self.config, self.config.simulation.duration)
+        self.ack_k = -1
+        if self.record and self.mode == "lockstep":       # the recorder's acknowledgements: see _final_delivery
+            from std_msgs.msg import Header
+
+            self.loop.add(self.topic("recorder_ack"), Header, self._on_ack, step_qos())
         self.setup()
         if self.run_id_b:
             self.on_run_id()
+
+    def _on_ack(self, msg) -> None:
+        if self.run_id_b and self.own_frame(msg.frame_id, self.topic("recorder_ack")):
+            self.ack_k = max(self.ack_k, self.k_of(schema.stamp_to_ns(msg.stamp)))
+
+    def _final_delivery(self) -> dict:
+        """After a completed lockstep run (:attr:`WtNode.delivered`): the drivetrain holds our last output
+        once ``/clock`` reached the last state's stamp (the drivetrain publishes that state only after it took
+        our output of the last step, and the clock node ticks on it); the recorder holds every output once it
+        acknowledged the last step (its acknowledgement counts our topics too).  Both waited for at most
+        :data:`RELEASE_LINGER_S` together; a reader without evidence is left to the DDS acknowledgement."""
+        from ._base import RELEASE_LINGER_S
+
+        deadline = time.monotonic() + RELEASE_LINGER_S
+        t_end = self.n_steps * self.dt_ns
+        consumer = self.wait_sim_time(t_end, RELEASE_LINGER_S)
+        recorder = False
+        if self.record:
+            while self.ack_k < self.n_steps and time.monotonic() < deadline:
+                self.loop.spin_once(0.01)
+            recorder = self.ack_k >= self.n_steps
+        out = {}
+        for key, _c, n in self.outputs():
+            who = ({self.CONSUMER} if n and consumer else set()) | ({"recorder_node"} if recorder else set())
+            out[self.pubs[key].topic_name] = frozenset(who)
+        return out
 
     def published(self) -> dict[str, int]:
         return {self.topic(key): self.stats["steps"] for key, _c, _n in self.outputs()}
@@ -168,6 +199,8 @@ class ResponderNode(WtNode):
                 self.log.info(f"run complete: answered {self.stats['steps']} steps up to "
                               f"t={self.answered * self.dt:.6f} s")
                 self.diagnostics(0, "run complete", force=True)
+                if self.mode == "lockstep":
+                    self.delivered = self._final_delivery()
                 return EXIT_OK
             if self.answered < 0:
                 self.check_graph()

@@ -23,7 +23,7 @@ from .. import schema
 from ..contract import DrivetrainInput
 from ..bags import CdrTemplate
 from ..drivetrain.outputs import derived_outputs_kernel, kernel_matrices
-from ._base import EXIT_OK, Stop, WtNode, latest_qos, main_for, parse_wrench_torque_x, step_qos
+from ._base import EXIT_OK, RELEASE_LINGER_S, Stop, WtNode, latest_qos, main_for, parse_wrench_torque_x, step_qos
 
 
 NAME_KIND = "drivetrain"
@@ -340,7 +340,22 @@ class DrivetrainNode(WtNode):
         else:
             self.run_realtime()
         self.diagnostics(0, "run complete", force=True)
+        if self.mode == "lockstep":
+            self.delivered = self._final_delivery()
         return EXIT_OK
+
+    # exit ---------------------------------------------------------------------------------------
+    def _final_delivery(self) -> dict[str, frozenset[str]]:
+        """After a completed lockstep run (:attr:`WtNode.delivered`): aero and generator answered the last
+        ``speeds``; the recorder acknowledged the last step (waited for in :meth:`run_lockstep`); the clock node
+        holds the last state once ``/clock`` reached its stamp (seen on this node's TimeSource; waited for at
+        most :data:`RELEASE_LINGER_S`, else the clock node is left to the DDS acknowledgement)."""
+        js = {"recorder_node"} if self.record else set()
+        if self.wait_sim_time(self.n_steps * self.dt_ns, RELEASE_LINGER_S):
+            js.add("clock_node")
+        rec = frozenset(("recorder_node",) if self.record else ())
+        return {self.p_speeds.topic_name: frozenset(("aero_node", "generator_node")),
+                self.p_js.topic_name: frozenset(js), self.p_tor.topic_name: rec, self.p_loads.topic_name: rec}
 
 
 def main(argv=None) -> int:
