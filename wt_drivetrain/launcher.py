@@ -26,6 +26,7 @@ the echo, never the run.  Processes run with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOC
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import random
@@ -137,10 +138,14 @@ def _child_setup(parent_pid: int):
     return setup
 
 
-def _gate_main(argv: list[str]) -> int:
+def _gate_main(argv: list[str], launcher_pid: int | None = None, prepared: bool = False) -> int:
     """``python -m wt_drivetrain.launcher gate MODULE [--ros-args ...]``: import the node module (and
     rclpy), wait for one line on stdin: ``go [DOMAIN_ID]`` runs ``MODULE.main()`` with the remaining
-    arguments (on that domain); anything else (EOF: the launcher refused or died) exits 0 unstarted."""
+    arguments (on that domain); anything else (EOF: the launcher refused or died) exits 0 unstarted.
+
+    ``launcher_pid``: run in a process forked by the zygote (:func:`_zygote_main`, imports done there):
+    at the go the process is the launcher's child (re-parented) and takes its parent-death signal then;
+    ``prepared``: the zygote has built the set-up and loaded the message types already."""
     import importlib
 
     module = argv[0]
@@ -153,22 +158,148 @@ def _gate_main(argv: list[str]) -> int:
     import rclpy  # noqa: F401  (the node's first imports: overlap them with the graph probe)
     import rclpy.node  # noqa: F401
 
-    for name in getattr(mod, "PRELOAD", ()):          # a node module may name its heavy imports
-        importlib.import_module(name)
-    prepare = getattr(mod, "prepare", None)            # and build its ROS-free set-up (setup_builder.prepare)
-    if prepare is not None:
-        prepare(argv[1:])
-    _preload_messages(getattr(mod, "MESSAGES", ()))
+    if not prepared:
+        for name in getattr(mod, "PRELOAD", ()):          # a node module may name its heavy imports
+            importlib.import_module(name)
+        prepare = getattr(mod, "prepare", None)            # and build its ROS-free set-up (setup_builder.prepare)
+        if prepare is not None:
+            prepare(argv[1:])
+        _preload_messages(getattr(mod, "MESSAGES", ()))
 
     line = sys.stdin.readline().split()
     if not line or line[0] != "go":
         os._exit(0)
+    if launcher_pid is not None and _PRCTL is not None:
+        _PRCTL(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+        if os.getppid() != launcher_pid:            # the launcher died (or this is not its child): stop
+            os._exit(128 + int(signal.SIGTERM))
     if len(line) > 1:
         os.environ["ROS_DOMAIN_ID"] = line[1]
     for s, h in old.items():
         signal.signal(s, h)
     sys.argv = [module] + argv[1:]
     return int(mod.main() or 0)
+
+
+_PR_SET_CHILD_SUBREAPER = 36
+
+
+def _zygote_main() -> int:
+    """``python -m wt_drivetrain.launcher zygote``: one JSON line on stdin, ``{"launcher": PID, "nodes":
+    [{"name", "argv": [MODULE, ...], "stdin": FD, "stdout": FD}, ...]}`` (the file descriptors passed by the
+    launcher).  Imports what every node module needs once (rclpy, numpy, numba, scipy.linalg, the node
+    modules and their message types; no ROS context, no thread of ours), then forks one process per node
+    (its own session; stdin / stdout+stderr on its pipes), prints ``{"name", "pid"}`` per node and exits, so
+    the nodes are re-parented to the launcher (a child subreaper meanwhile).  Each forked process runs the
+    gate (:func:`_gate_main`): builds its set-up, waits for the go.  Saves each node its own imports
+    (measured in docs/ros.md "Start-up and exit")."""
+    import importlib
+    import io
+    import traceback
+
+    spec = json.loads(sys.stdin.readline())
+    nodes = spec["nodes"]
+    mods = {}
+    import rclpy  # noqa: F401
+    import rclpy.node  # noqa: F401
+
+    messages: list[str] = []
+    for s in nodes:
+        name = s["argv"][0]
+        if name not in mods:
+            mods[name] = mod = importlib.import_module(name)
+            for extra in getattr(mod, "PRELOAD", ()):
+                importlib.import_module(extra)
+            messages += [m for m in getattr(mod, "MESSAGES", ()) if m not in messages]
+    _preload_messages(messages)
+    # every node's set-up, here: numba's first cache load costs a process 0.6-0.9 s CPU, each further one
+    # ~0.1 s (docs/ros.md); its warnings are shown on the node's own output after the fork
+    import warnings
+
+    shown: dict[str, list] = {}
+    for s in nodes:
+        prepare = getattr(mods[s["argv"][0]], "prepare", None)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("default")
+            if prepare is not None:
+                prepare(s["argv"][1:])
+        shown[s["name"]] = list(caught)
+    fds = [fd for s in nodes for fd in (s["stdin"], s["stdout"])]
+    sys.stdout.flush()
+    sys.stderr.flush()
+    for s in nodes:
+        pid = os.fork()
+        if pid == 0:                    # the node process
+            code = 1
+            try:
+                os.setsid()
+                os.dup2(s["stdin"], 0)
+                os.dup2(s["stdout"], 1)
+                os.dup2(s["stdout"], 2)
+                for fd in fds:
+                    os.close(fd)
+                sys.stdin = io.TextIOWrapper(io.FileIO(0, "r", closefd=False), line_buffering=True)
+                from .nodes import _base
+
+                _base._AGE_AT_IMPORT = _base.process_age()      # the STARTUP line counts from the fork
+                import warnings
+
+                for w in shown[s["name"]]:
+                    warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+                code = _gate_main(s["argv"], launcher_pid=int(spec["launcher"]), prepared=True)
+            except SystemExit as exc:
+                code = exc.code if isinstance(exc.code, int) else 1
+            except BaseException:  # noqa: BLE001 - reported on the node's output; never back into the loop
+                traceback.print_exc()
+            finally:
+                with contextlib.suppress(Exception):
+                    sys.stdout.flush()
+                    sys.stderr.flush()
+                os._exit(int(code))
+        print(json.dumps({"name": s["name"], "pid": pid}), flush=True)
+    os._exit(0)
+
+
+class _Forked:
+    """A ``subprocess.Popen``-like handle of a node process forked by the zygote (the launcher's child once
+    the zygote has exited: re-parented to the launcher, a child subreaper while the zygote runs)."""
+
+    def __init__(self, pid: int, stdin_fd: int, stdout_fd: int):
+        self.pid = pid
+        self.stdin = os.fdopen(stdin_fd, "w", buffering=1)
+        self.stdout = os.fdopen(stdout_fd, "r", buffering=1, errors="replace")
+        self.returncode: int | None = None
+
+    def poll(self) -> int | None:
+        if self.returncode is None:
+            try:
+                pid, status = os.waitpid(self.pid, os.WNOHANG)
+            except ChildProcessError:        # not ours (cannot happen once the zygote has exited)
+                self.returncode = EXIT_ERROR
+                return self.returncode
+            if pid:
+                self.returncode = os.waitstatus_to_exitcode(status)
+        return self.returncode
+
+    def wait(self, timeout: float | None = None) -> int:
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while self.poll() is None:
+            if deadline is not None and time.monotonic() > deadline:
+                raise subprocess.TimeoutExpired(str(self.pid), timeout)
+            time.sleep(0.01)
+        return self.returncode
+
+    def send_signal(self, sig) -> None:
+        if self.poll() is None:              # not reaped yet: the pid is still this process (or its zombie)
+            os.kill(self.pid, sig)
+
+    def kill(self) -> None:
+        self.send_signal(signal.SIGKILL)
+
+
+def zygote_enabled(env: dict[str, str]) -> bool:
+    """Fork the nodes from one zygote (Linux, prctl available, ``WT_DRIVETRAIN_ZYGOTE`` not 0)."""
+    return _PRCTL is not None and hasattr(os, "fork") and env.get("WT_DRIVETRAIN_ZYGOTE", "1") != "0"
 
 
 #: message types every node loads (parameter events, rosout, /diagnostics, /clock of the TimeSource)
@@ -579,6 +710,7 @@ class Launcher:
             self.external = NodeProcess(EXTERNAL, [str(a) for a in external_controller])
         self._stop_signal: str | None = None
         self._probe: subprocess.Popen | None = None
+        self._zygote = None
         self.precheck = precheck
         self.t0 = time.monotonic()
 
@@ -618,6 +750,68 @@ class Launcher:
                                   preexec_fn=_child_setup(os.getpid()))
         n.started = time.monotonic()
         threading.Thread(target=self._pump, args=(n,), daemon=True).start()
+
+    def _start_zygote(self):
+        """Start the zygote (:func:`_zygote_main`) with a stdin and an output pipe per node; this process
+        is a child subreaper until the zygote has exited (:meth:`_collect_zygote`)."""
+        specs, ends = [], []
+        for n in self.nodes:
+            r_in, w_in = os.pipe()
+            r_out, w_out = os.pipe()
+            specs.append({"name": n.name, "argv": n.argv[n.argv.index("gate") + 1:], "stdin": r_in, "stdout": w_out})
+            ends.append((n, w_in, r_out))
+        theirs = [fd for sp in specs for fd in (sp["stdin"], sp["stdout"])]
+        _PRCTL(_PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0)
+        try:
+            proc = subprocess.Popen([sys.executable, "-m", "wt_drivetrain.launcher", "zygote"], env=self.node_env,
+                                    stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                    pass_fds=theirs, preexec_fn=_child_setup(os.getpid()))
+        except BaseException:
+            _PRCTL(_PR_SET_CHILD_SUBREAPER, 0, 0, 0, 0)
+            for _n, w_in, r_out in ends:
+                os.close(w_in)
+                os.close(r_out)
+            raise
+        finally:
+            for fd in theirs:
+                os.close(fd)
+        try:
+            proc.stdin.write(json.dumps({"launcher": os.getpid(), "nodes": specs}) + "\n")
+            proc.stdin.close()
+        except (BrokenPipeError, OSError):
+            pass
+        proc.stdin = None               # (communicate() would flush it)
+        self._zygote = (proc, ends)
+        return self._zygote
+
+    def _collect_zygote(self, zygote) -> str:
+        """The zygote's pids -> every node's process handle (pump threads started); '' or an error text."""
+        proc, ends = zygote
+        self._zygote = None
+        pids = {}
+        try:
+            out, err = proc.communicate(timeout=60.0 + 5 * len(ends))      # imports on a loaded machine
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, err = proc.communicate()
+        finally:
+            _PRCTL(_PR_SET_CHILD_SUBREAPER, 0, 0, 0, 0)   # the forked nodes are our children now
+        for line in out.splitlines():
+            with contextlib.suppress(ValueError, KeyError, TypeError):
+                rec = json.loads(line)
+                pids[rec["name"]] = int(rec["pid"])
+        for n, w_in, r_out in ends:
+            if n.name in pids:
+                n.proc = _Forked(pids[n.name], w_in, r_out)
+                n.started = time.monotonic()
+                threading.Thread(target=self._pump, args=(n,), daemon=True).start()
+            else:
+                os.close(w_in)
+                os.close(r_out)
+        if len(pids) < len(ends):
+            return (f"the node zygote (python -m wt_drivetrain.launcher zygote) failed with exit code "
+                    f"{proc.returncode}: {(err or '').strip()[-800:]}")
+        return ""
 
     def _start_probe(self, domain: str) -> subprocess.Popen:
         env = dict(self.node_env, ROS_DOMAIN_ID=str(domain))
@@ -683,14 +877,23 @@ class Launcher:
         self.probe_found: dict = {}
         if self.check_graph:
             self._probe = self._start_probe(self.env["ROS_DOMAIN_ID"])
-        for n in self.nodes:
-            self._spawn(n, gated=True)
-        self.spawned_s = time.monotonic() - self.t0
+        zygote = self._start_zygote() if zygote_enabled(self.node_env) else None
+        if zygote is None:
+            for n in self.nodes:
+                self._spawn(n, gated=True)
+            self.spawned_s = time.monotonic() - self.t0
         if self.precheck is not None:
             try:
                 self.precheck()
             except Exception as exc:  # noqa: BLE001 - re-raised by run() once every gate is gone
+                if zygote is not None:
+                    self._collect_zygote(zygote)
                 raise _PrecheckFailed(exc) from exc
+        if zygote is not None:
+            error = self._collect_zygote(zygote)
+            self.spawned_s = time.monotonic() - self.t0
+            if error:
+                return False, error
         go, message = self.check_domain() if self.check_graph else (True, "")
         self.go_s = time.monotonic() - self.t0
         line = ("go " + self.env["ROS_DOMAIN_ID"] + "\n") if go else ""
@@ -818,6 +1021,8 @@ class Launcher:
             ok, message = False, f"launcher error: {type(exc).__name__}: {exc}"
             self._say(f"ERROR: {message}")
         finally:
+            if self._zygote is not None:            # an error or a signal while the zygote ran
+                self._collect_zygote(self._zygote)
             self.stop_all()
             all_gone = time.monotonic()
             if self._probe is not None and self._probe.poll() is None:
@@ -947,5 +1152,7 @@ if __name__ == "__main__":
         sys.exit(_gate_main(_rest))
     if _cmd == "probe":
         sys.exit(_probe_main(_rest))
-    print("usage: python -m wt_drivetrain.launcher gate MODULE [ARGS] | probe NAMESPACE", file=sys.stderr)
+    if _cmd == "zygote":
+        sys.exit(_zygote_main())
+    print("usage: python -m wt_drivetrain.launcher gate MODULE [ARGS] | probe NAMESPACE | zygote", file=sys.stderr)
     sys.exit(2)
