@@ -234,17 +234,24 @@ def process_floor(repeat: int = 3) -> float:
     return best
 
 
-def startup_exit(duration: float = 1.0, repeat: int = 2) -> dict:
+#: the launcher's start-up paths: the default (zygote + Fast DDS timing profile) and the one before
+#: issue 11 item 4's launcher work (one gate process per node, Fast DDS defaults), measured in the same run
+OLD_START = {"WT_DRIVETRAIN_ZYGOTE": "0", "WT_DRIVETRAIN_FASTDDS_PROFILE": "0"}
+
+
+def startup_exit(duration: float = 1.0, repeat: int = 2, extra_env: dict | None = None) -> dict:
     """``wt-drivetrain launch config/paper.yaml --duration 1`` as a user runs it (a fresh process): seconds
     from its start to the drivetrain's first step (its ``inputs:`` line arriving) and from its last step
     (``RUN-SUMMARY``) to the launcher's exit (it exits once every node process is gone); best of ``repeat``,
-    with the launcher's own share (nodes spawned / released after the graph check) from its summary."""
+    with the launcher's own share (nodes spawned / released after the graph check) from its summary.
+    ``extra_env``: e.g. :data:`OLD_START`."""
     wt = str(Path(sys.prefix) / "bin" / "wt-drivetrain")
     runs = []
     for _ in range(repeat):
         t0 = time.perf_counter()
+        env = dict(_env(), **(extra_env or {}))
         proc = subprocess.Popen([wt, "launch", str(REPO / "config" / "paper.yaml"), "--duration", str(duration),
-                                 "--isolate"], env=_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                                 "--isolate"], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         first = end = None
         spawn = go = None
         for line in proc.stdout:
@@ -270,6 +277,7 @@ def startup_exit(duration: float = 1.0, repeat: int = 2) -> dict:
 
 def run() -> list[dict]:
     floor = process_floor()
+    old = startup_exit(extra_env=OLD_START)
     se = startup_exit()
     rt = ping_pong()
     ls = lockstep()
@@ -277,6 +285,7 @@ def run() -> list[dict]:
     orphan = orphan_exit()
     w = ls["run_wall"]
     starts = ", ".join(f"{r['startup']:.2f}" for r in se["all"])
+    olds = ", ".join(f"{r['startup']:.2f}" for r in old["all"])
     exits = ", ".join(f"{r['exit']:.2f}" for r in se["all"])
     note = f"paper turbine, 10 s sim at 1 kHz, 5 node processes + recorder on {os.cpu_count()} cores"
     return [
@@ -285,7 +294,11 @@ def run() -> list[dict]:
                  f"({starts} s); target <= 3 s idle; launcher's "
                  f"share: nodes spawned {se['spawn'] or 0:.2f} s, released after the graph check "
                  f"{se['go'] or 0:.2f} s after its run() began; floor (one bare rclpy process: python + "
-                 f"import + init + Node) {floor:.2f} s = {se['startup'] / floor:.1f}x floor"},
+                 f"import + init + Node) {floor:.2f} s = {se['startup'] / floor:.1f}x floor; load average "
+                 f"{os.getloadavg()[0]:.1f}"},
+        {"name": "start-up, old start path (a gate process per node, Fast DDS defaults)", "value": old["startup"],
+         "unit": "s", "note": f"same run, WT_DRIVETRAIN_ZYGOTE=0 WT_DRIVETRAIN_FASTDDS_PROFILE=0; best of "
+                              f"{len(old['all'])} ({olds} s)"},
         {"name": "exit: last step to every process gone", "value": se["exit"], "unit": "s",
          "note": f"from the drivetrain's RUN-SUMMARY line to the launcher's exit (it waits for every node "
                  f"process); target <= 1 s; best of {len(se['all'])} "

@@ -1,0 +1,137 @@
+"""The launcher's start-up machinery (issue 11 item 4): the Fast DDS timing profile it gives its nodes only
+when the user has none, and the zygote that forks the nodes (they are the launcher's children, each in its
+own session, and stop with it). Timings are benchmarks (test/benchmarks/bench_ros.py), not asserted here."""
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+import time
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("rclpy")
+
+from wt_drivetrain import launcher  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+NS = "{http://www.eprosima.com}"
+
+
+def _profile_env(tmp_path, **env):
+    env = {k: v for k, v in env.items()}
+    return env, launcher.discovery_profile(env, tmp_path)
+
+
+def test_profile_written_and_pointed_at_when_the_user_has_none(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    env, path = _profile_env(tmp_path)
+    assert path is not None and env["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(path)
+    root = ET.parse(path).getroot()
+    part = root.find(f"{NS}profiles/{NS}participant")
+    assert part.get("is_default_profile") == "true"
+    ann = part.find(f"{NS}rtps/{NS}builtin/{NS}discovery_config/{NS}initialAnnouncements")
+    assert int(ann.find(f"{NS}count").text) > 5            # more than Fast DDS's default burst
+    assert int(ann.find(f"{NS}period/{NS}nanosec").text) <= 100_000_000
+    hb = root.find(f"{NS}profiles/{NS}data_writer/{NS}times/{NS}heartbeatPeriod")
+    assert int(hb.find(f"{NS}sec").text) == 0               # < Fast DDS's default of 3 s
+    # timing only: no QoS, transport, locator or discovery-protocol element
+    text = path.read_text()
+    for tag in ("qos", "transport", "Locator", "discoveryProtocol", "domainId", "leaseDuration>"):
+        assert tag not in text
+
+
+@pytest.mark.parametrize("env", [{"FASTRTPS_DEFAULT_PROFILES_FILE": "/x.xml"}, {"FASTDDS_DEFAULT_PROFILES_FILE": "/x.xml"},
+                                 {"RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"}, {"WT_DRIVETRAIN_FASTDDS_PROFILE": "0"}])
+def test_profile_left_alone_when_the_user_has_one_or_another_rmw(tmp_path, monkeypatch, env):
+    monkeypatch.chdir(tmp_path)
+    got, path = _profile_env(tmp_path, **env)
+    assert path is None and got == env
+
+
+@pytest.mark.parametrize("name", launcher.FASTDDS_PROFILE_FILES)
+def test_profile_left_alone_with_a_default_profile_file_in_the_working_directory(tmp_path, monkeypatch, name):
+    (tmp_path / name).write_text("<dds/>")
+    monkeypatch.chdir(tmp_path)
+    env, path = _profile_env(tmp_path)
+    assert path is None and env == {}
+
+
+def test_profile_with_fastrtps_rmw_is_set(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    env, path = _profile_env(tmp_path, RMW_IMPLEMENTATION="rmw_fastrtps_cpp")
+    assert path is not None
+
+
+PUBSUB = """
+import os, sys, time
+import rclpy
+from rclpy.node import Node
+from std_msgs.msg import Header
+rclpy.init()
+n = Node("wt_profile_check")
+p = n.create_publisher(Header, "profile_check", 10)
+s = n.create_subscription(Header, "profile_check", lambda m: None, 10)
+t0 = time.monotonic()
+while p.get_subscription_count() < 1 and time.monotonic() - t0 < 60:
+    time.sleep(0.01)
+print("matched", p.get_subscription_count(), flush=True)
+os._exit(0)
+"""
+
+
+def test_fast_dds_accepts_the_profile(tmp_path, ros_env, monkeypatch):
+    """Fast DDS parses the profile (an XML error would be logged and the profile ignored) and a node with it
+    still matches its own publisher and subscription."""
+    monkeypatch.chdir(tmp_path)
+    env = dict(ros_env)
+    for v in launcher.FASTDDS_PROFILE_VARS:
+        env.pop(v, None)
+    assert launcher.discovery_profile(env, tmp_path) is not None
+    r = subprocess.run([sys.executable, "-c", PUBSUB], env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "matched 1" in r.stdout
+    assert "XMLPARSER" not in r.stderr and "Error" not in r.stderr, r.stderr
+
+
+def _ppid(pid: int) -> int:
+    with open(f"/proc/{pid}/stat") as fh:
+        return int(fh.read().rsplit(")", 1)[1].split()[1])
+
+
+def _sid(pid: int) -> int:
+    with open(f"/proc/{pid}/stat") as fh:
+        return int(fh.read().rsplit(")", 1)[1].split()[3])
+
+
+@pytest.mark.skipif(not launcher.zygote_enabled({}), reason="Linux only (fork, prctl)")
+def test_zygote_nodes_are_the_launchers_children_in_own_sessions(ros_env, tmp_path):
+    """With the zygote (default) every node process is a child of the launcher once started, in a session of
+    its own; the run completes (exit 0) and every node process is gone with the launcher."""
+    wt = str(Path(sys.prefix) / "bin" / "wt-drivetrain")
+    proc = subprocess.Popen([wt, "launch", str(REPO / "config" / "paper.yaml"), "--duration", "0.3",
+                             "--timeout", "60"], env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, cwd=tmp_path)
+    pids, seen = {}, []
+    try:
+        for line in proc.stdout:
+            seen.append(line)
+            m = re.search(r"\[launch\] started (.*) on ROS_DOMAIN_ID", line)
+            if m:
+                pids = {name: int(pid) for name, pid in re.findall(r"(\w+) \(pid (\d+)\)", m.group(1))}
+                for name, pid in pids.items():
+                    assert _ppid(pid) == proc.pid, f"{name}: parent {_ppid(pid)}, launcher {proc.pid}"
+                    assert _sid(pid) == pid, f"{name}: not in a session of its own"
+                break
+        out = "".join(seen) + proc.communicate(timeout=300)[0]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, out
+    assert set(pids) == {"clock_node", "aero_node", "generator_node", "drivetrain_node"}, out
+    time.sleep(0.2)
+    assert all(not Path(f"/proc/{pid}").exists() or _ppid(pid) != proc.pid for pid in pids.values())
