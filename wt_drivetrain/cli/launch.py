@@ -11,7 +11,12 @@ def register(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("launch", help="run the ROS 2 system (one process per node), supervise it, summarise",
                        description="Start aero, generator, drivetrain, clock (and recorder) nodes as separate "
                                    "processes on a fresh ROS_DOMAIN_ID (loopback discovery); end them cleanly "
-                                   "on completion, Ctrl-C or any node's death.")
+                                   "on completion, Ctrl-C or any node's death.",
+                       epilog="Start-up (docs/ros.md \"Start-up and exit\"): the node processes are forked from one "
+                              "process that imports and builds their set-ups once (WT_DRIVETRAIN_ZYGOTE=0: one "
+                              "process each); with Fast DDS and no profile of yours (FASTRTPS_DEFAULT_PROFILES_FILE / "
+                              "FASTDDS_DEFAULT_PROFILES_FILE) the nodes get a discovery timing profile "
+                              "(WT_DRIVETRAIN_FASTDDS_PROFILE=0: none).")
     from ._common import add_config_argument
 
     add_config_argument(p)
