@@ -49,7 +49,7 @@ class ResponderNode(WtNode):
         if self.record and self.mode == "lockstep":       # the recorder's acknowledgements: see _final_delivery
             from std_msgs.msg import Header
 
-            self.loop.add(self.topic("recorder_ack"), Header, self._on_ack, step_qos())
+            self._ack_sub = self.loop.add(self.topic("recorder_ack"), Header, self._on_ack, step_qos())
         self.setup()
         if self.run_id_b:
             self.on_run_id()
@@ -66,6 +66,12 @@ class ResponderNode(WtNode):
         :data:`RELEASE_LINGER_S` together; a reader without evidence is left to the DDS acknowledgement."""
         from ._base import RELEASE_LINGER_S
 
+        # the run is over: take no more inputs (a controller's command answering the last state must not be
+        # counted), keep only the evidence (the TimeSource's /clock, the recorder's acknowledgements)
+        ack_sub = getattr(self, "_ack_sub", None)
+        for sub in list(self.node.subscriptions):
+            if sub is not ack_sub and sub.topic_name != "/clock":
+                self.node.destroy_subscription(sub)
         deadline = time.monotonic() + RELEASE_LINGER_S
         t_end = self.n_steps * self.dt_ns
         consumer = self.wait_sim_time(t_end, RELEASE_LINGER_S)
