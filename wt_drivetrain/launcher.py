@@ -165,6 +165,7 @@ def _gate_main(argv: list[str], launcher_pid: int | None = None, prepared: bool 
         if prepare is not None:
             prepare(argv[1:])
         _preload_messages(getattr(mod, "MESSAGES", ()))
+        _warm_up()
 
     line = sys.stdin.readline().split()
     if not line or line[0] != "go":
@@ -224,6 +225,7 @@ def _zygote_main() -> int:
             if prepare is not None:
                 prepare(s["argv"][1:])
         shown[s["name"]] = list(caught)
+    _warm_up()
     fds = [fd for s in nodes for fd in (s["stdin"], s["stdout"])]
     sys.stdout.flush()
     sys.stderr.flush()
@@ -319,6 +321,22 @@ def _preload_messages(extra) -> None:
             check_for_type_support(message_class(name))
         except Exception:  # noqa: BLE001 - only a head start: the node loads (and reports) it again
             pass
+
+
+def _warm_up() -> None:
+    """Work a node does right after the go that needs no ROS context, done before it (measured on the
+    drivetrain node's start after the go, docs/ros.md): the rosbags type store under its CDR templates
+    (:func:`wt_drivetrain.cdr.typestore`, cached; 0.23 s) and the module-file table of :mod:`inspect`, which
+    rclpy's logger fills at its first call to find the caller (``inspect.getframeinfo``: 0.35 s with numba's
+    modules loaded; later calls look up only modules imported since)."""
+    import inspect
+
+    with contextlib.suppress(Exception):
+        from . import cdr
+
+        cdr.typestore()
+    with contextlib.suppress(Exception):
+        inspect.getframeinfo(inspect.currentframe())
 
 
 # ----------------------------------------------------------------------------------------------
