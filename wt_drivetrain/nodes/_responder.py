@@ -62,8 +62,11 @@ class ResponderNode(WtNode):
         """After a completed lockstep run (:attr:`WtNode.delivered`): the drivetrain holds our last output
         once ``/clock`` reached the last state's stamp (the drivetrain publishes that state only after it took
         our output of the last step, and the clock node ticks on it); the recorder holds every output once it
-        acknowledged the last step (its acknowledgement counts our topics too).  Both waited for at most
-        :data:`RELEASE_LINGER_S` together; a reader without evidence is left to the DDS acknowledgement."""
+        acknowledged the last step (its acknowledgement counts our topics too).  The clock is waited for at
+        most :data:`RELEASE_LINGER_S`; the recorder up to the run's ``timeout``: a loaded recorder may need a
+        retransmission of samples it lost, which only this process can send (leaving after 1 s lost the last
+        200 steps of a recorded run under load 12, and with them the run: the drivetrain waits for the same
+        acknowledgement).  A reader without evidence is left to the DDS acknowledgement."""
         from ._base import RELEASE_LINGER_S
 
         # the run is over: take no more inputs (a controller's command answering the last state must not be
@@ -77,7 +80,9 @@ class ResponderNode(WtNode):
         consumer = self.wait_sim_time(t_end, RELEASE_LINGER_S)
         recorder = False
         if self.record:
+            deadline = max(deadline, time.monotonic() + self.timeout)
             while self.ack_k < self.n_steps and time.monotonic() < deadline:
+                self.check_signal()
                 self.loop.spin_once(0.01)
             recorder = self.ack_k >= self.n_steps
         out = {}
