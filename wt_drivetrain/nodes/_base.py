@@ -485,6 +485,25 @@ class WtNode:
                 last_log = now
             self.loop.spin_once(0.02)
 
+    def wait_for_writers(self, subs: list[tuple[Any, str]]) -> None:
+        """Block (logging what is missing) until each subscription has matched a publisher: a reliable
+        volatile writer sends nothing to a reader it has not matched yet, so a controller that answers the
+        first state before it has matched us would lose that answer (seen once start-up got fast)."""
+        last_log = -1e9
+        while True:
+            missing = [(s, who) for s, who in subs if s.get_publisher_count() < 1]
+            if not missing:
+                return
+            self.check_signal()
+            self.check_graph()
+            now = time.monotonic()
+            if now - last_log > 2.0:
+                text = "; ".join(f"{s.topic_name} has no publisher (waiting for {who})" for s, who in missing)
+                self.log.info(f"waiting: {text}")
+                self.diagnostics(1, f"waiting for {', '.join(who for _s, who in missing)}", force=True)
+                last_log = now
+            self.loop.spin_once(0.02)
+
     # -------------------------------------------------------------------------------------------
     def diagnostics(self, level: int, message: str, values: dict | None = None, force: bool = False):
         """Publish this node's status (level 0 OK, 1 WARN, 2 ERROR) at most 1/s unless forced/changed."""

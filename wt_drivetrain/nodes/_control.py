@@ -134,6 +134,10 @@ class CommandInput:
             self._note("bad_stamp", f"command stamped {t_ns / 1e9:.9f} s is not at a control instant "
                                     f"(every {self.N * node.dt:g} s); rejected")
             return
+        if k >= node.n_steps:
+            # the answer to the final state (t = duration) holds over no step: not a command of this run (whether
+            # it arrives before this node has finished depends on timing, so it is never counted)
+            return
         if not math.isfinite(v):
             self._note(f"nonfinite_{self.what}", f"t = {t_ns / 1e9:.3f} s: {self.what} command {v!r} {self.unit} is "
                                                  f"not finite; rejected, holding the last valid command "

@@ -196,6 +196,9 @@ class ResponderNode(WtNode):
         readers = self.readers()
         if self.mode == "lockstep":
             self.wait_for_readers(readers)
+            command = getattr(self, "command", None)
+            if command is not None and command.required and getattr(self, "command_sub", None) is not None:
+                self.wait_for_writers([(self.command_sub, self.controller_node or "the external controller")])
         self.log.info(f"ready ({self.mode}); waiting for the drivetrain state on {self.topic('speeds')} "
                       f"(drivetrain_node)")
         last_log = time.monotonic()

@@ -78,7 +78,7 @@ class AeroNode(ResponderNode):
             self.command = CommandInput(self, "pitch", self.topic("pitch_command"), "deg", parse_pitch_command,
                                         pa.min_angle, pa.max_angle, "pitch_actuator.min_angle/max_angle",
                                         self.sim.pitch0, self.sim.N, bounds.pitch_command_bound(self.config))
-            self.loop.add(self.topic("pitch_command"), JointState, self.command.on_message, step_qos(), raw=True)
+            self.command_sub = self.loop.add(self.topic("pitch_command"), JointState, self.command.on_message, step_qos(), raw=True)
 
     def on_run_id(self) -> None:
         # pre-serialised messages patched in place (raw publish); header.frame_id = the run id

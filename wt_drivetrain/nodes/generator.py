@@ -75,7 +75,7 @@ class GeneratorNode(ResponderNode):
                                         0.0, self.config.generator.converter.max_torque,
                                         "braking, generator.converter.max_torque", self.sim.initial_brake,
                                         self.sim.N, bounds.torque_command_bound(self.config))
-            self.loop.add(self.topic("torque_command"), WrenchStamped, self.command.on_message, step_qos(), raw=True)
+            self.command_sub = self.loop.add(self.topic("torque_command"), WrenchStamped, self.command.on_message, step_qos(), raw=True)
             self.prev_speed = math.nan
 
     def on_run_id(self) -> None:
