@@ -335,45 +335,62 @@ def order_amplitudes_many(azimuth: np.ndarray, signals: Mapping[str, np.ndarray]
     names = list(signals)
     xs = [np.asarray(signals[k], float) for k in names]
     n = len(psi)
-    orders = list(orders)
-    if any(not (float(o) > 0 and float(o).is_integer()) for o in orders):
-        raise AnalysisError(f"rotor orders {orders!r}: must be positive integers")
-    probes = sorted({o + d for o in orders for d in (-0.5, 0.0, 0.5) if o + d > 0})
-    # normal equations accumulated over row blocks: memory independent of the run length (a 600 s run at
-    # 1 kHz would need a 600 001 x 22 design matrix and lstsq's copies of it, ~300 MB). The columns are a
-    # constant, a trend and sines/cosines over many revolutions, nearly orthogonal, so A^T A is well
-    # conditioned (checked against numpy.linalg.lstsq in test/test_analysis.py); lstsq solves the small system.
-    m = 2 + 2 * len(probes)
-    G = np.zeros((m, m))
-    B = np.zeros((m, len(xs)))
+    fit = _OrderFit(orders, len(xs))
     step = 1 << 16
     for a in range(0, n, step):
         b = min(n, a + step)
-        p = psi[a:b]
         tt = -1.0 + 2.0 * np.arange(a, b) / (n - 1) if n > 1 else np.zeros(b - a)
-        A = np.empty((b - a, m))
+        fit.add(psi[a:b], tt, np.column_stack([x[a:b] for x in xs]))
+    return dict(zip(names, fit.result()))
+
+
+class _OrderFit:
+    """Least-squares fit of a constant, a linear trend and ``cos(k psi), sin(k psi)`` of every rotor order
+    and half order ``k`` (:func:`order_amplitudes_many`), with the normal equations accumulated over row
+    blocks: memory independent of the run length (a 600 s run at 1 kHz would need a 600 001 x 22 design
+    matrix and lstsq's copies of it, ~300 MB).  The columns are a constant, a trend and sines/cosines over
+    many revolutions, nearly orthogonal, so A^T A is well conditioned (checked against numpy.linalg.lstsq in
+    test/test_analysis.py); lstsq solves the small system.  The trend column may be any affine function of
+    time (the fitted amplitudes do not depend on its scale or origin); keep it O(1) for conditioning."""
+
+    def __init__(self, orders: Iterable[int], n_signals: int):
+        self.orders = list(orders)
+        if any(not (float(o) > 0 and float(o).is_integer()) for o in self.orders):
+            raise AnalysisError(f"rotor orders {self.orders!r}: must be positive integers")
+        self.probes = sorted({o + d for o in self.orders for d in (-0.5, 0.0, 0.5) if o + d > 0})
+        m = 2 + 2 * len(self.probes)
+        self.G = np.zeros((m, m))
+        self.B = np.zeros((m, n_signals))
+
+    def add(self, psi: np.ndarray, tt: np.ndarray, X: np.ndarray) -> None:
+        """Rows: hub azimuth ``psi`` [rad], trend ``tt`` [-], signals ``X`` (rows, n_signals)."""
+        p = np.asarray(psi, float)
+        A = np.empty((len(p), self.G.shape[0]))
         A[:, 0], A[:, 1] = 1.0, tt
         # cos/sin of every half order from powers of exp(i psi / 2): one complex exponential instead of
         # two transcendental calls per probe (<= 13 products: round-off ~1e-15)
         half = np.exp(0.5j * p)
         z, at = half.copy(), 1
-        for j, k in enumerate(probes):
+        for j, k in enumerate(self.probes):
             while at < round(2 * k):
                 z *= half
                 at += 1
             A[:, 2 + 2 * j], A[:, 3 + 2 * j] = z.real, z.imag
-        G += A.T @ A
-        B += A.T @ np.column_stack([x[a:b] for x in xs])
-    coef, *_ = np.linalg.lstsq(G, B, rcond=None)
-    result = {}
-    for c, name in enumerate(names):
-        amp = {n: float(np.hypot(coef[2 + 2 * j, c], coef[3 + 2 * j, c])) for j, n in enumerate(probes)}
-        out = {}
-        for n in orders:
-            bg = float(np.mean([amp[n + d] for d in (-0.5, 0.5) if n + d in amp]))
-            out[f"{n}P"] = {"amplitude": amp[n], "background": bg, "ratio": amp[n] / bg if bg > 0 else float("inf")}
-        result[name] = out
-    return result
+        self.G += A.T @ A
+        self.B += A.T @ X
+
+    def result(self) -> list[dict[str, dict]]:
+        """Per signal ``{"3P": {"amplitude", "background", "ratio"}}`` (see :func:`order_amplitudes`)."""
+        coef, *_ = np.linalg.lstsq(self.G, self.B, rcond=None)
+        result = []
+        for c in range(self.B.shape[1]):
+            amp = {n: float(np.hypot(coef[2 + 2 * j, c], coef[3 + 2 * j, c])) for j, n in enumerate(self.probes)}
+            out = {}
+            for n in self.orders:
+                bg = float(np.mean([amp[n + d] for d in (-0.5, 0.5) if n + d in amp]))
+                out[f"{n}P"] = {"amplitude": amp[n], "background": bg, "ratio": amp[n] / bg if bg > 0 else float("inf")}
+            result.append(out)
+        return result
 
 
 def transfer_peaks(x: np.ndarray, y: np.ndarray, fs: float, segment_s: float = 5.0, fmin: float = 0.4,
@@ -393,21 +410,28 @@ def transfer_peaks_many(x: np.ndarray, ys: Mapping[str, np.ndarray], fs: float, 
                         min_coherence: float = 0.9) -> dict[str, list[Peak]]:
     """:func:`transfer_peaks` from one input ``x`` to several outputs: the input's Welch spectrum is
     computed once; coherence ``|S_xy|^2 / S_xx / S_yy`` as ``scipy.signal.coherence`` forms it."""
-    from scipy import signal as _signal
-
     nper = int(min(segment_s * fs, len(x) // 2))
     if nper < 16:
         return {k: [] for k in ys}
     sx = _welch_segments(x, nper)
     pxx = np.mean(np.abs(sx) ** 2, axis=0)
-    f = np.fft.rfftfreq(nper, 1.0 / fs)
-    result = {}
+    pxy, pyy = {}, {}
     for name, y in ys.items():
         sy = _welch_segments(y, nper)
-        pxy = np.mean(np.conj(sx) * sy, axis=0)
-        pyy = np.mean(np.abs(sy) ** 2, axis=0)
-        coh = np.abs(pxy) ** 2 / pxx / pyy
-        H = np.abs(pxy / np.where(pxx > 0, pxx, np.inf))
+        pxy[name] = np.mean(np.conj(sx) * sy, axis=0)
+        pyy[name] = np.mean(np.abs(sy) ** 2, axis=0)
+    return _transfer_peaks_of(np.fft.rfftfreq(nper, 1.0 / fs), pxx, pxy, pyy, fmin, fmax, n, min_prominence,
+                              min_coherence)
+
+
+def _transfer_peaks_of(f, pxx, pxy, pyy, fmin, fmax, n, min_prominence, min_coherence) -> dict[str, list[Peak]]:
+    """The peaks of :func:`transfer_peaks_many` from the averaged (cross) spectra of the Welch segments."""
+    from scipy import signal as _signal
+
+    result = {}
+    for name in pxy:
+        coh = np.abs(pxy[name]) ** 2 / pxx / pyy[name]
+        H = np.abs(pxy[name] / np.where(pxx > 0, pxx, np.inf))
         idx, props = _signal.find_peaks(np.log(np.maximum(H, 1e-300)), prominence=0.0, wlen=21)
         out = []
         for i, pr in zip(idx, props["prominences"]):
@@ -667,3 +691,355 @@ def summarize(run: RunData, config=None, n_peaks: int = 5, skip_s: float = 0.0) 
     if refs:
         out["reference_frequencies_hz"] = refs
     return out
+
+
+# ------------------------------------------------------------------------------------------------
+# Streaming summary: memory flat in the run length (issue 13)
+
+#: runs (after ``skip_s``) up to this long [s] are summarised by :func:`summarize` itself (whole-series
+#: spectra, bit for bit); longer ones by streaming statistics (:class:`StreamingSummary`)
+DIRECT_S = 60.0
+#: Welch segment of the streamed spectra [s] (resolution 1 / WELCH_SEGMENT_S Hz)
+WELCH_SEGMENT_S = 60.0
+
+
+def _hann(n: int) -> np.ndarray:
+    """Periodic Hann window (as :func:`amplitude_spectrum`)."""
+    return 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(n) / n)
+
+
+class _Segmenter:
+    """Rows of a signal table cut into Welch segments of ``nper`` rows, half overlap, from the first row
+    on (trailing rows that fill no segment are never used: ``scipy.signal.welch``'s convention)."""
+
+    def __init__(self, nper: int):
+        self.nper, self.step = int(nper), int(nper) - int(nper) // 2
+        self.pend: np.ndarray | None = None
+
+    def push(self, x: np.ndarray) -> np.ndarray | None:
+        """Append rows ``x`` (m, k); the segments now complete as a view (n_seg, k, nper), or None."""
+        pend = x if self.pend is None else np.concatenate([self.pend, x])
+        nseg = (len(pend) - self.nper) // self.step + 1 if len(pend) >= self.nper else 0
+        segs = None
+        if nseg:
+            segs = np.lib.stride_tricks.sliding_window_view(pend, self.nper, axis=0)[::self.step][:nseg]
+        self.pend = pend[nseg * self.step:].copy()
+        return segs
+
+
+class _Reversals:
+    """The turning points of a series fed in blocks, exactly as ``rainflow.reversals`` finds them in the
+    whole series (first point, every strict change of direction over runs of equal values, last point):
+    rainflow counting of the result equals counting the whole series, so the DEL of a streamed run is
+    the DEL of the whole run while memory holds only the reversals."""
+
+    def __init__(self):
+        self.tail = np.empty(0)          # the last <= 2 values of the series with repeats removed
+        self.first = None
+        self.last = None
+        self.points: list[np.ndarray] = []
+
+    def add(self, x: np.ndarray) -> None:
+        x = np.asarray(x, float)
+        if not len(x):
+            return
+        if self.first is None:
+            self.first = float(x[0])
+        self.last = float(x[-1])
+        z = np.concatenate([self.tail, x])
+        z = z[np.concatenate([[True], z[1:] != z[:-1]])]
+        if len(z) >= 3:
+            d = np.diff(z)
+            turn = np.flatnonzero(d[:-1] * d[1:] < 0) + 1      # interior points 1 .. len - 2 of z
+            self.points.append(z[turn])
+        self.tail = z[-2:]
+
+    def series(self) -> np.ndarray:
+        if self.first is None:
+            return np.empty(0)
+        return np.concatenate([[self.first], *self.points, [self.last]])
+
+
+class StreamingSummary:
+    """:func:`summarize` of a run fed in consecutive blocks (:meth:`add`), in memory independent of the
+    run length.
+
+    A run whose kept part (after ``skip_s``) is at most ``direct_s`` long is buffered and summarised by
+    :func:`summarize` itself (the same dict, bit for bit).  A longer one streams: means, extremes, peak
+    values and DAF are updated per block (the same values as the whole-series ones to round-off); the LSS
+    DEL is counted on the run's turning points (:class:`_Reversals`: the same cycles as the whole series);
+    the rotor orders come from accumulated normal equations (:class:`_OrderFit`); the aero-to-shaft
+    transfer functions from the same Welch segments as :func:`transfer_peaks_many`; the spectra of the DOF
+    oscillation and of the loads are Welch averages instead of one whole-run FFT: Hann segments of
+    ``segment_s`` (resolution 1/``segment_s`` Hz), half overlap, the RMS over segments of the amplitude
+    spectrum of :func:`amplitude_spectrum` (so a steady sinusoid on a bin still reads its amplitude); each
+    segment of an angle has its own best-fit line removed (:func:`oscillation` per segment), each load
+    segment its mean.  ``"spectral_method"`` in the result says which was used.
+    """
+
+    def __init__(self, config=None, n_peaks: int = 5, skip_s: float = 0.0, direct_s: float = DIRECT_S,
+                 segment_s: float = WELCH_SEGMENT_S, expected_s: float | None = None):
+        if not (math.isfinite(skip_s) and skip_s >= 0):
+            raise AnalysisError(f"--skip {skip_s:g} s: out of range, allowed 0 <= skip")
+        self.config, self.n_peaks, self.skip_s = config, n_peaks, float(skip_s)
+        self.direct_s, self.segment_s = float(direct_s), float(segment_s)
+        self.expected_s = expected_s
+        self._buffer: list[RunData] = []
+        self._buffered_s = 0.0
+        self._streaming = False
+        self._t0 = None           # first stamp of the run [s]
+        self._last = None         # last block
+        self._rows = 0
+
+    # ---------------------------------------------------------------------------------------------
+    def add(self, block: RunData) -> None:
+        """Consecutive rows of the run (a :class:`RunData` of the series :func:`summarize` uses)."""
+        if not len(block.t):
+            return
+        if self._t0 is None:
+            self._t0 = float(block.t[0])
+        self._rows += len(block.t)
+        self._last = block
+        if self._streaming:
+            self._stream(block)
+            return
+        self._buffer.append(block)
+        if float(block.t[-1]) - self._t0 > self.skip_s + self.direct_s:
+            whole = _concat_runs(self._buffer)
+            self._buffer = []
+            self._start(whole)
+            self._stream(whole)
+
+    def result(self, report=None) -> dict:
+        """The summary (see :func:`summarize`); ``report``: the bag's read report, if any."""
+        if self._t0 is None:
+            raise AnalysisError("no samples to summarise")
+        if not self._streaming:
+            run = _concat_runs(self._buffer)
+            run.report = report
+            out = summarize(run, self.config, self.n_peaks, self.skip_s)
+            out["spectral_method"] = "whole run: one FFT per series"
+            return out
+        return self._finish(report)
+
+    # ---------------------------------------------------------------------------------------------
+    def _start(self, run: RunData) -> None:
+        self._streaming = True
+        self.dt = run.dt
+        fs = 1.0 / self.dt
+        self.dof, self.load_names, self.electrical_names = run.dof, run.load_names, run.electrical_names
+        self.n = 0
+        self.keep_t0 = None
+        self.stats: dict[str, list] = {}          # name -> [sum, min, max, max|x|]
+        self.rev = _Reversals() if run.loads is not None and "lss" in run.load_names else None
+        self.angle_max = np.zeros(len(run.dof))
+        self.hub_sum, self.slip_sum, self.wind_sq, self.wind_ref = 0.0, 0.0, 0.0, None
+        # spectra: angles (linear detrend per segment) and the load signals (mean per segment)
+        self.sig_names = list(run.load_names if run.loads is not None else ())
+        self.sig_names += [k for k in ("aero_torque", "generator_torque") if getattr(run, k) is not None]
+        if run.torsion is not None:
+            self.sig_names.append("torsion_generator")
+        self.sig_max = np.zeros(len(self.sig_names))
+        L = int(round(self.segment_s * fs))
+        self.seg = _Segmenter(L)
+        self.seg_n = 0
+        self.p_ang = np.zeros((len(run.dof), L // 2 + 1))
+        self.p_sig = np.zeros((len(self.sig_names), L // 2 + 1))
+        # transfer functions (as transfer_peaks_many: 5 s segments, half overlap)
+        self.tr_names = [k for k in SHAFTS if run.loads is not None and k in run.load_names] \
+            if run.aero_torque is not None else []
+        self.tr = _Segmenter(int(5.0 * fs)) if self.tr_names else None
+        self.tr_n = 0
+        nt = int(5.0 * fs) // 2 + 1
+        self.pxx = np.zeros(nt)
+        self.pxy = np.zeros((len(self.tr_names), nt), complex)
+        self.pyy = np.zeros((len(self.tr_names), nt))
+        self.fit = None
+        if self.config is not None and self.sig_names:
+            nb = self.config.rotor.n_blades
+            self.fit = _OrderFit((1, 2, nb, 2 * nb), len(self.sig_names))
+
+    def _signals(self, r: RunData, keep) -> np.ndarray:
+        cols = [r.loads[keep]] if r.loads is not None else []
+        cols += [getattr(r, k)[keep, None] for k in ("aero_torque", "generator_torque") if getattr(r, k) is not None]
+        if r.torsion is not None:
+            cols.append(r.torsion[keep, -1:])
+        return np.concatenate(cols, axis=1) if cols else np.empty((int(np.count_nonzero(keep)), 0))
+
+    def _stat(self, name: str, x: np.ndarray) -> None:
+        st = self.stats.get(name)
+        lo, hi, mx = float(x.min()), float(x.max()), float(np.max(np.abs(x)))
+        if st is None:
+            self.stats[name] = [float(np.sum(x)), lo, hi, mx]
+        else:
+            st[0] += float(np.sum(x))
+            st[1], st[2], st[3] = min(st[1], lo), max(st[2], hi), max(st[3], mx)
+
+    def _stream(self, r: RunData) -> None:
+        keep = r.t >= self._t0 + self.skip_s
+        if not keep.any():
+            return
+        t = r.t[keep]
+        if self.keep_t0 is None:
+            self.keep_t0 = float(t[0])
+        self.keep_t1 = float(t[-1])
+        self.n += len(t)
+        if r.loads is not None:
+            for i, name in enumerate(r.load_names):
+                self._stat(name, r.loads[keep, i])
+            if self.rev is not None:
+                self.rev.add(r.loads[keep, r.load_names.index("lss")])
+        for key in ("aero_torque", "generator_torque", "wind"):
+            v = getattr(r, key)
+            if v is not None:
+                self._stat(key, v[keep])
+        if r.wind is not None:
+            if self.wind_ref is None:
+                self.wind_ref = float(r.wind[keep][0])
+            self.wind_sq += float(np.sum((r.wind[keep] - self.wind_ref) ** 2))
+        ang = r.angle[keep]
+        self.angle_max = np.maximum(self.angle_max, np.max(np.abs(ang), axis=0))
+        self.hub_sum += float(np.sum(r.speed[keep, 0]))
+        if r.electrical is not None and "slip" in r.electrical_names:
+            self.slip_sum += float(np.sum(r.electrical[keep, r.electrical_names.index("slip")]))
+        sig = self._signals(r, keep)
+        if len(self.sig_names):
+            self.sig_max = np.maximum(self.sig_max, np.max(np.abs(sig), axis=0))
+        # Welch segments of the angles and load signals
+        segs = self.seg.push(np.concatenate([ang, sig], axis=1))
+        if segs is not None:
+            L = self.seg.nper
+            w = _hann(L)
+            na = ang.shape[1]
+            u = np.arange(L) - (L - 1) / 2.0
+            for sg in segs:                                   # (k, L), one segment at a time
+                a = sg[:na]
+                slope = (a @ u) / (u @ u)
+                osc = a - a.mean(axis=1, keepdims=True) - slope[:, None] * u
+                self.p_ang += np.abs(np.fft.rfft(osc * w, axis=1)) ** 2
+                s = sg[na:]
+                if len(s):
+                    self.p_sig += np.abs(np.fft.rfft((s - s.mean(axis=1, keepdims=True)) * w, axis=1)) ** 2
+            self.seg_n += len(segs)
+        if self.tr is not None:
+            cols = [r.aero_torque[keep, None]] + [r.loads[keep, r.load_names.index(k), None] for k in self.tr_names]
+            tsegs = self.tr.push(np.concatenate(cols, axis=1))
+            if tsegs is not None:
+                w = _hann(self.tr.nper)
+                spec = np.fft.rfft((tsegs - tsegs.mean(axis=2, keepdims=True)) * w, axis=2)
+                sx = spec[:, 0]
+                self.pxx += np.sum(np.abs(sx) ** 2, axis=0)
+                for j in range(len(self.tr_names)):
+                    sy = spec[:, 1 + j]
+                    self.pxy[j] += np.sum(np.conj(sx) * sy, axis=0)
+                    self.pyy[j] += np.sum(np.abs(sy) ** 2, axis=0)
+                self.tr_n += len(tsegs)
+        if self.fit is not None:
+            span = self.expected_s or 600.0
+            self.fit.add(ang[:, 0], 2.0 * (t - self.keep_t0) / span - 1.0, sig)
+
+    def _amplitude(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(f, A) of summed squared segment spectra ``p``: RMS over segments, coherent-gain scaled."""
+        L = self.seg.nper
+        amp = np.sqrt(p / max(self.seg_n, 1)) / _hann(L).sum()
+        amp[..., 1:] *= 2.0
+        if L % 2 == 0:
+            amp[..., -1] /= 2.0
+        return np.fft.rfftfreq(L, self.dt), amp
+
+    def _finish(self, report) -> dict:
+        last = self._last
+        n = self.n
+        duration = self.keep_t1 - self.keep_t0
+        out: dict = {"duration_s": float(last.t[-1] - self._t0), "samples": int(self._rows), "step_s": self.dt,
+                     "final_speed_rpm": {d: float(last.speed[-1, i] * 60 / (2 * np.pi)) for i, d in enumerate(last.dof)}}
+        if report is not None:
+            out["bag"] = {"complete": report.complete, "messages": report.messages, "note": report.describe()}
+        if self.load_names and self.load_names[0] in self.stats:
+            shafts = {}
+            for name in self.load_names:
+                s, lo, hi, mx = self.stats[name]
+                mean = s / n
+                shafts[name] = {"mean": mean, "min": lo, "max": hi, "peak_abs": mx,
+                                "daf": mx / abs(mean) if mean != 0 and np.isfinite(mean) else float("nan")}
+            out["loads"] = shafts
+            if self.rev is not None and duration > 0:
+                out["lss_del_m4_1hz"] = damage_equivalent_load(self.rev.series(), duration, m=4.0)
+        for key in ("aero_torque", "generator_torque", "wind"):
+            if key in self.stats:
+                s, lo, hi, _ = self.stats[key]
+                out[key] = {"mean": s / n, "min": lo, "max": hi}
+        refs: dict[str, float] = {}
+        damping: dict[str, float] = {}
+        config = self.config
+        if config is not None:
+            wind = np.array([self.stats["wind"][0] / n]) if "wind" in self.stats else None
+            stub = RunData(t=np.zeros(1), dof=self.dof, angle=None, speed=None, net_torque=None, wind=wind)
+            refs, damping, coupled, note = coupled_references(stub, config, np.ones(1, bool))
+            out["coupled_modes"] = [m for m in coupled if m["frequency_hz"] <= 1000.0]
+            out["coupled_modes_note"] = note
+            hub_hz = self.hub_sum / n / (2 * np.pi)
+            slip = self.slip_sum / n if last.electrical is not None and "slip" in last.electrical_names else None
+            grid = config.generator.converter_frequency if getattr(config.generator, "supply", "grid") == "converter" \
+                else config.generator.grid_frequency
+            refs.update(excitation_frequencies(hub_hz, config.rotor.n_blades, grid, slip, drivetrain=config.drivetrain))
+        f, A = self._amplitude(self.p_ang)
+        df = f[1] - f[0]
+        tols = reference_tolerances(refs, df, damping)
+        tol = 2.5 * df
+        floors = np.maximum(1e-12, 1e-13 * self.angle_max)
+        out["spectral_peaks"] = {
+            d: [{"frequency_hz": p.frequency_hz, "amplitude_rad": p.amplitude, "label": p.label}
+                for p in label_peaks(spectral_peaks(f, A[i], n=self.n_peaks, fmin=f[1], floor=floors[i]), refs, tol,
+                                     tols)]
+            for i, d in enumerate(self.dof)}
+        out["frequency_resolution_hz"] = float(df)
+        out["spectral_method"] = (f"Welch: {self.seg_n} Hann segments of {self.seg.nper} samples "
+                                  f"({self.seg.nper * self.dt:g} s), half overlap, RMS amplitude")
+        fx, ax = self._amplitude(self.p_sig)
+        lp = {}
+        for j, name in enumerate(self.sig_names):
+            floor = max(1e-12, 1e-12 * float(self.sig_max[j]))
+            lp[name] = [{"frequency_hz": p.frequency_hz, "amplitude": p.amplitude, "prominence": p.prominence,
+                         "label": p.label}
+                        for p in label_peaks(prominent_peaks(fx, ax[j], n=self.n_peaks, fmin=fx[1], floor=floor), refs,
+                                             tol, tols)]
+        out["load_spectral_peaks"] = lp
+        if self.fit is not None:
+            out["rotor_orders"] = dict(zip(self.sig_names, self.fit.result()))
+        if "wind" in self.stats:
+            mean_w = self.stats["wind"][0] / n
+            var = max(0.0, self.wind_sq / n - (mean_w - self.wind_ref) ** 2)
+            turbulent = math.sqrt(var) > 1e-3 * abs(mean_w)
+        else:
+            turbulent = False
+        if turbulent and self.tr_names and self.tr_n:
+            k = self.tr_n
+            tp = _transfer_peaks_of(np.fft.rfftfreq(self.tr.nper, self.dt), self.pxx / k,
+                                    {nm: self.pxy[j] / k for j, nm in enumerate(self.tr_names)},
+                                    {nm: self.pyy[j] / k for j, nm in enumerate(self.tr_names)},
+                                    0.4, 100.0, 10, 1.05, 0.9)
+            out["aero_to_shaft_resonances"] = {
+                name: [{"frequency_hz": p.frequency_hz, "gain": p.amplitude, "prominence": p.prominence,
+                        "label": p.label}
+                       for p in label_peaks(peaks, refs, tol,
+                                            reference_tolerances(refs, min(1.0 / 5.0, 2.0 / max(duration, 1e-9)), damping))]
+                for name, peaks in tp.items()}
+        if refs:
+            out["label_tolerance_hz"] = tols
+            out["label_tolerance_rule"] = (f"line (nP, mesh, electrical): 0.5 bin + {LINE_TOLERANCE:g} f; coupled mode: "
+                                           f"0.5 bin + max({MODE_TOLERANCE:g}, zeta) f")
+            out["reference_frequencies_hz"] = refs
+        return out
+
+
+def _concat_runs(blocks: list[RunData]) -> RunData:
+    """One :class:`RunData` of consecutive blocks (arrays concatenated, one series at a time)."""
+    b0 = blocks[0]
+    if len(blocks) == 1:
+        return b0
+    kw = {}
+    for f in b0.__dataclass_fields__:
+        v = getattr(b0, f)
+        kw[f] = np.concatenate([getattr(b, f) for b in blocks]) if isinstance(v, np.ndarray) else v
+    return RunData(**kw)

@@ -279,7 +279,8 @@ class BagWriter:
         the worker threads; the chunks reach the file in order (at the latest on the next call,
         :meth:`flush` or :meth:`close`).
         """
-        self._finish_parts()
+        if self._parts:             # per-message records first (waits for the chunks in flight)
+            self._finish_parts()
         stamps = np.asarray(stamps_ns, dtype=np.int64)
         n = len(stamps)
         if n == 0:

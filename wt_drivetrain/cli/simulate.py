@@ -58,9 +58,8 @@ def clean_outdir(out: Path) -> list[str]:
 
 
 def run(args) -> int:
-    from ..analysis import summarize
     from ..bags import BagError
-    from ..coupling.solver import CsvSink, KeepSink, McapSink, Simulation
+    from ..coupling.solver import CsvSink, McapSink, Simulation, SummarySink
     from . import UsageError
 
     if args.wind:
@@ -78,7 +77,7 @@ def run(args) -> int:
         written = ["run.mcap"] + (["run.csv"] if args.csv else [])
         (out / MANIFEST).write_text("\n".join(written) + "\n")
         mcap = out / "run.mcap"
-        keep = KeepSink()
+        keep = SummarySink(config, skip_s=args.skip, expected_s=args.duration or sim.duration)
         sinks = [McapSink(mcap, every=args.every), keep] + ([CsvSink(out / "run.csv", every=args.every)]
                                                            if args.csv else [])
         try:
@@ -86,7 +85,7 @@ def run(args) -> int:
                           sink=sinks, keep=False)
         except (BagError, OSError) as exc:
             raise UsageError(f"--out {out}: cannot write the run ({getattr(exc, 'strerror', None) or exc})") from None
-    summary = summarize(keep.run_data(), config, skip_s=args.skip)
+    summary = keep.result()         # AnalysisError (e.g. --skip beyond the run): exit 2, named
     summary.update({"wall_time_s": res.wall_time_s, "real_time_factor": res.real_time_factor,
                     "total_wall_s": res.total_wall_s, "mcap": str(mcap), "initial": sim.initial_note,
                     "replaced_files": removed, "warnings": sorted({str(w.message) for w in caught})})

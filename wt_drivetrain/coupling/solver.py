@@ -321,6 +321,35 @@ class KeepSink:
                        metadata=dict(r.metadata))
 
 
+class SummarySink:
+    """The run's :func:`wt_drivetrain.analysis.summarize` computed while it is simulated
+    (:class:`wt_drivetrain.analysis.StreamingSummary`): memory independent of the run length.  The
+    series are those :class:`KeepSink` keeps by default (no torsion, net torque, deflections)."""
+
+    def __init__(self, config=None, *, skip_s: float = 0.0, n_peaks: int = 5, **kw):
+        from ..analysis import StreamingSummary
+
+        self.summary = StreamingSummary(config, n_peaks=n_peaks, skip_s=skip_s, **kw)
+
+    def write(self, r: "SimulationResult") -> None:
+        from ..analysis import RunData
+
+        self.summary.add(RunData(t=r.t, dof=r.dof, angle=r.angle, speed=r.speed, net_torque=None,
+                                 load_names=r.load_names, loads=r.loads, aero_torque=r.aero_torque,
+                                 wind=r.wind, generator_torque=r.generator_torque,
+                                 electrical_names=r.electrical_names, electrical=r.electrical,
+                                 metadata=dict(r.metadata)))
+
+    def close(self) -> None:
+        pass
+
+    abort = close
+
+    def result(self) -> dict:
+        """The summary dict (see :func:`wt_drivetrain.analysis.summarize`)."""
+        return self.summary.result()
+
+
 @dataclass
 class StreamedRun:
     """What :meth:`Simulation.run` returns with a sink and ``keep=False``."""
