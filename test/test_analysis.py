@@ -148,3 +148,126 @@ def test_welch_segments_give_scipys_cross_spectrum_and_coherence():
     _, ref_coh = signal.coherence(x, y, 100.0, nperseg=nper)
     np.testing.assert_allclose(pxy / pxx, ref_xy / ref_xx, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(np.abs(pxy) ** 2 / pxx / pyy, ref_coh, rtol=1e-10, atol=1e-12)
+
+
+# -- streaming summary (issue 13: memory flat in the run length) against the whole-series summary -----
+
+def test_streamed_turning_points_give_the_whole_series_rainflow_count():
+    """Rainflow counting (the DEL) of the turning points found block by block equals counting the whole
+    series, also with plateaus and block edges on them (rainflow.reversals is the reference)."""
+    import rainflow
+
+    rng = np.random.default_rng(7)
+    x = np.round(np.cumsum(rng.normal(size=20_000)) + 3 * np.sin(np.arange(20_000) / 50), 0)   # many plateaus
+    x[5000:5040] = x[5000]
+    r = analysis._Reversals()
+    edges = np.sort(rng.choice(np.arange(1, len(x)), 60, replace=False))
+    for a, b in zip(np.concatenate([[0], edges]), np.concatenate([edges, [len(x)]])):
+        r.add(x[a:b])
+    want = np.array([v for _, v in rainflow.reversals(x)])
+    np.testing.assert_array_equal(r.series(), want)
+    assert rainflow.count_cycles(r.series()) == rainflow.count_cycles(x)
+    assert analysis.damage_equivalent_load(r.series(), 20.0) == analysis.damage_equivalent_load(x, 20.0)
+
+
+def _streamed_and_whole(cfg, duration, skip, **kw):
+    import warnings
+
+    from wt_drivetrain.coupling.solver import Simulation, SummarySink
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = Simulation(cfg, duration).run()
+        sink = SummarySink(cfg, skip_s=skip, expected_s=duration, **kw)
+        Simulation(cfg, duration).run(sink=[sink], keep=False)
+    run = analysis.run_from_result(r)
+    run.torsion = run.net_torque = None          # the series the sink keeps (lean)
+    return sink.result(), analysis.summarize(run, cfg, skip_s=skip)
+
+
+@pytest.fixture(scope="module")
+def turbulent_pair():
+    from wt_drivetrain.params import load_config
+
+    from test.conftest import PAPER_YAML
+
+    GEN = PAPER_YAML.parent / "generating.yaml"
+
+    cfg = load_config([PAPER_YAML, GEN], {"wind.kind": "turbulent"})
+    return _streamed_and_whole(cfg, 100.0, 2.0, direct_s=30.0, segment_s=20.0)
+
+
+def test_streamed_summary_statistics_equal_the_whole_series(turbulent_pair):
+    got, ref = turbulent_pair
+    assert got["spectral_method"].startswith("Welch: 8 Hann segments of 20000 samples")
+    assert set(got) - {"spectral_method"} == set(ref)
+    for k in ("samples", "duration_s", "final_speed_rpm"):
+        assert got[k] == ref[k]
+    assert got["step_s"] == pytest.approx(ref["step_s"], rel=1e-9)
+    for name, v in ref["loads"].items():
+        for k in ("min", "max", "peak_abs"):
+            assert got["loads"][name][k] == v[k]                            # extremes: exact
+        for k in ("mean", "daf"):
+            assert got["loads"][name][k] == pytest.approx(v[k], rel=1e-12)  # sums in another order
+    for key in ("aero_torque", "generator_torque", "wind"):
+        assert got[key]["min"] == ref[key]["min"] and got[key]["max"] == ref[key]["max"]
+        assert got[key]["mean"] == pytest.approx(ref[key]["mean"], rel=1e-12)
+    assert got["lss_del_m4_1hz"] == ref["lss_del_m4_1hz"]                  # the same rainflow cycles
+    for sig, orders in ref["rotor_orders"].items():
+        for o, v in orders.items():
+            for k in ("amplitude", "background"):
+                assert got["rotor_orders"][sig][o][k] == pytest.approx(v[k], rel=1e-8, abs=1e-12 * abs(v[k]) + 1e-9)
+    # aero -> shaft transfer functions: the same Welch segments (5 s) streamed
+    for name, peaks in ref["aero_to_shaft_resonances"].items():
+        g = got["aero_to_shaft_resonances"][name]
+        assert [p["frequency_hz"] for p in g] == pytest.approx([p["frequency_hz"] for p in peaks], rel=1e-9)
+        assert [p["gain"] for p in g] == pytest.approx([p["gain"] for p in peaks], rel=1e-9)
+        assert [p["label"] for p in g] == [p["label"] for p in peaks]
+    assert got["reference_frequencies_hz"].keys() == ref["reference_frequencies_hz"].keys()
+
+
+def test_streamed_load_spectra_peak_where_the_whole_run_spectrum_does(turbulent_pair):
+    """Welch (20 s segments: 0.05 Hz bins) against one FFT of the whole run (98 s): the strongest peak
+    of every load spectrum is within one Welch bin of one of the whole-run peaks, with the same label."""
+    got, ref = turbulent_pair
+    df = got["frequency_resolution_hz"]
+    assert df == pytest.approx(0.05)
+    for name, peaks in ref["load_spectral_peaks"].items():
+        if name == "aero_torque":          # broadband (turbulence): nothing stands out in either
+            continue
+        top = got["load_spectral_peaks"][name][0]
+        near = [p for p in peaks if abs(p["frequency_hz"] - top["frequency_hz"]) <= df]
+        assert near, (name, top, peaks)
+        assert near[0]["label"] == top["label"]
+
+
+def test_streamed_dof_spectra_of_a_steady_run_peak_at_the_whole_run_peaks():
+    """The paper's steady case (Fig. 7): every DOF's strongest oscillation peak within one Welch bin of
+    the whole-run spectrum's, the same coupled mode labelled."""
+    from wt_drivetrain.params import load_config
+
+    from test.conftest import PAPER_YAML
+
+    cfg = load_config([PAPER_YAML])
+    got, ref = _streamed_and_whole(cfg, 40.0, 0.0, direct_s=10.0, segment_s=8.0)
+    df = got["frequency_resolution_hz"]
+    assert df == pytest.approx(0.125) and got["spectral_method"].startswith("Welch")
+    compared = [d for d, peaks in ref["spectral_peaks"].items() if peaks]   # the hub's is below the floor
+    assert len(compared) >= 7
+    for dof in compared:
+        top, want = got["spectral_peaks"][dof][0], ref["spectral_peaks"][dof][0]
+        assert abs(top["frequency_hz"] - want["frequency_hz"]) <= df, (dof, top, want)
+        assert top["label"] == want["label"]
+
+
+def test_short_run_summary_is_the_whole_series_summary_bit_for_bit():
+    from wt_drivetrain.params import load_config
+
+    from test.conftest import PAPER_YAML
+
+    GEN = PAPER_YAML.parent / "generating.yaml"
+
+    cfg = load_config([PAPER_YAML, GEN], {"wind.kind": "turbulent"})
+    got, ref = _streamed_and_whole(cfg, 12.0, 1.0)
+    assert got.pop("spectral_method") == "whole run: one FFT per series"
+    assert got == ref

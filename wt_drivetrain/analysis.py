@@ -805,10 +805,12 @@ class StreamingSummary:
             return
         self._buffer.append(block)
         if float(block.t[-1]) - self._t0 > self.skip_s + self.direct_s:
-            whole = _concat_runs(self._buffer)
-            self._buffer = []
-            self._start(whole)
-            self._stream(whole)
+            buffered, self._buffer = self._buffer, []
+            t = np.concatenate([b.t for b in buffered])
+            self._start(block, float(np.median(np.diff(t))))
+            del t
+            for b in buffered:          # block by block: no second copy of the buffer
+                self._stream(b)
 
     def result(self, report=None) -> dict:
         """The summary (see :func:`summarize`); ``report``: the bag's read report, if any."""
@@ -823,9 +825,9 @@ class StreamingSummary:
         return self._finish(report)
 
     # ---------------------------------------------------------------------------------------------
-    def _start(self, run: RunData) -> None:
+    def _start(self, run: RunData, dt: float) -> None:
         self._streaming = True
-        self.dt = run.dt
+        self.dt = dt
         fs = 1.0 / self.dt
         self.dof, self.load_names, self.electrical_names = run.dof, run.load_names, run.electrical_names
         self.n = 0
@@ -1043,3 +1045,21 @@ def _concat_runs(blocks: list[RunData]) -> RunData:
         v = getattr(b0, f)
         kw[f] = np.concatenate([getattr(b, f) for b in blocks]) if isinstance(v, np.ndarray) else v
     return RunData(**kw)
+
+
+def summarize_streamed(run: RunData, config=None, n_peaks: int = 5, skip_s: float = 0.0,
+                       block_rows: int = 10_000, **kw) -> dict:
+    """:class:`StreamingSummary` of a whole :class:`RunData` fed ``block_rows`` rows at a time: the
+    summary ``simulate`` prints for the same run (whole-series up to :data:`DIRECT_S` after ``skip_s``,
+    streamed statistics beyond), for ``analyze``."""
+    s = StreamingSummary(config, n_peaks=n_peaks, skip_s=skip_s, **kw)
+    n = len(run.t)
+    for a in range(0, n, block_rows):
+        b = min(n, a + block_rows)
+        kw2 = {}
+        for f in run.__dataclass_fields__:
+            v = getattr(run, f)
+            kw2[f] = v[a:b] if isinstance(v, np.ndarray) else v
+        kw2["report"] = None
+        s.add(RunData(**kw2))
+    return s.result(report=run.report)

@@ -27,7 +27,7 @@ def register(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    from ..analysis import load_run, summarize
+    from ..analysis import load_run, summarize_streamed
     from . import UsageError
 
     data = load_run(args.bag, lean=True)
@@ -41,7 +41,7 @@ def run(args) -> int:
 
         text = read_metadata(args.bag).get("config_yaml")
         config = config_from_yaml_text(text, f"{args.bag} (embedded config)") if text else None
-    summary = summarize(data, config, skip_s=args.skip)
+    summary = summarize_streamed(data, config, skip_s=args.skip)     # as simulate's summary of the run
     if args.out is not None:
         out = ensure_outdir(args.out)
         (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str))

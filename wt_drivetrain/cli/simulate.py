@@ -59,7 +59,7 @@ def clean_outdir(out: Path) -> list[str]:
 
 def run(args) -> int:
     from ..bags import BagError
-    from ..coupling.solver import CsvSink, McapSink, Simulation, SummarySink
+    from ..coupling.solver import CsvSink, McapSink, Simulation, SummarySink, ThreadedSink
     from . import UsageError
 
     if args.wind:
@@ -78,8 +78,9 @@ def run(args) -> int:
         (out / MANIFEST).write_text("\n".join(written) + "\n")
         mcap = out / "run.mcap"
         keep = SummarySink(config, skip_s=args.skip, expected_s=args.duration or sim.duration)
-        sinks = [McapSink(mcap, every=args.every), keep] + ([CsvSink(out / "run.csv", every=args.every)]
-                                                           if args.csv else [])
+        # the bag and the summary each in a thread of their own beside the solver (ThreadedSink)
+        sinks = [ThreadedSink(McapSink(mcap, every=args.every), name="mcap"), ThreadedSink(keep, name="summary")] \
+            + ([CsvSink(out / "run.csv", every=args.every)] if args.csv else [])
         try:
             res = sim.run(args.duration, progress=not args.no_progress and not args.json, method=args.method,
                           sink=sinks, keep=False)

@@ -46,7 +46,7 @@ class StepSizeWarning(UserWarning):
     """The coupling step does not resolve a natural frequency seen by the exchanged torques."""
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def coupled_steps(n, k0, dt, ref_speed, s_hub, s_gen, x, gen_state, act_state, pitch_cmd, torque_cmd, actuated,
                   Ad, b_aero, b_gen, aero_args, gen_args, act_args, out_x, out_aero, out_gen, out_gen_state,
                   out_pitch, hist, r_aero, r_gen, gen_lag):
@@ -86,9 +86,10 @@ def coupled_steps(n, k0, dt, ref_speed, s_hub, s_gen, x, gen_state, act_state, p
         drivetrain_foh_step_kernel(x, hist, Ad, b_aero, b_gen, r_aero, r_gen, gen_lag, ta, tg)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _electrical_series(states, t, speed, out, gen_args):
-    """Electrical outputs of every stored flux state (same kernel the generator node uses)."""
+    """Electrical outputs of every stored flux state (same kernel the generator node uses).
+    ``nogil`` (as :func:`coupled_steps`): sinks in other threads (:class:`ThreadedSink`) run beside it."""
     for i in range(states.shape[0]):
         out[i, :] = generator_electrical_kernel(states[i], t[i], speed[i], *gen_args)
 
@@ -176,10 +177,16 @@ class McapSink:
     The bag: the ROS nodes' topics and types (:data:`MCAP_KEYS` under ``namespace``), every
     ``every``-th step, all messages of a step stamped (header, log and publish time) with its time,
     the run's configuration in the ``wt_drivetrain`` metadata record (``config_yaml``).
+
+    zstd ``level`` -3 (the recorder's :class:`~wt_drivetrain.bags.BagWriter` default is 1): measured on
+    the bag of a 600 s turbulent run, level -3 compresses its 821 MB of records at 468 MB/s per core to
+    ratio 3.22, level 1 at 221 MB/s to 3.59: on 2 cores compression was the largest CPU cost of
+    ``simulate --out`` (3.7 of ~11 CPU-s), for an 11 % smaller bag.
     """
 
     def __init__(self, path: str | Path, *, namespace: str | None = None, every: int = 1,
-                 chunk_size: int = 256 * 1024):
+                 chunk_size: int = 256 * 1024, level: int = -3):
+        self.level = int(level)
         self.path = Path(path)
         self.namespace = namespace
         self.every = max(1, int(every))
@@ -222,7 +229,7 @@ class McapSink:
             msg_type, example, cols = spec[key]
             lay = Layout(msg_type, example)
             self._streams.append((schema.topic_name(key, ns), lay, cols))
-        self._writer = BagWriter(self.path, metadata=meta, chunk_size=self.chunk_size)
+        self._writer = BagWriter(self.path, metadata=meta, chunk_size=self.chunk_size, level=self.level)
 
     def write(self, block: "SimulationResult") -> None:
         """Append the rows of ``block`` (consecutive steps from ``block.first_step``)."""
@@ -348,6 +355,61 @@ class SummarySink:
     def result(self) -> dict:
         """The summary dict (see :func:`wt_drivetrain.analysis.summarize`)."""
         return self.summary.result()
+
+
+class ThreadedSink:
+    """Runs another sink's ``write`` in a thread of its own, so that it overlaps the solver (whose
+    kernels release the GIL, as do numpy's FFTs and copies and zstd): blocks are handed over through a
+    queue of at most ``depth`` blocks (memory stays bounded); the blocks reach the sink in order.  An
+    error in the sink is raised in the caller's thread at the next :meth:`write` or at :meth:`close`."""
+
+    def __init__(self, sink, depth: int = 2, name: str = "sink"):
+        import queue
+        import threading
+
+        self.sink = sink
+        self._q: "queue.Queue" = queue.Queue(maxsize=max(1, int(depth)))
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._work, name=f"wt-{name}", daemon=True)
+        self._thread.start()
+
+    def _work(self) -> None:
+        while True:
+            blk = self._q.get()
+            if blk is None:
+                return
+            if self._error is None:
+                try:
+                    self.sink.write(blk)
+                except BaseException as exc:  # noqa: BLE001 - handed to the caller's thread
+                    self._error = exc
+
+    def _raise(self) -> None:
+        if self._error is not None:
+            err, self._error = self._error, None
+            raise err
+
+    def write(self, block: "SimulationResult") -> None:
+        self._raise()
+        self._q.put(block)
+
+    def _join(self) -> None:
+        if self._thread.is_alive():
+            self._q.put(None)
+            self._thread.join()
+
+    def close(self) -> None:
+        self._join()
+        self._raise()
+        self.sink.close()
+
+    def abort(self) -> None:
+        self._join()
+        self._error = None
+        getattr(self.sink, "abort", self.sink.close)()
+
+    def __getattr__(self, name):
+        return getattr(self.sink, name)
 
 
 @dataclass
