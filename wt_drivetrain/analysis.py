@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
@@ -703,27 +704,46 @@ DIRECT_S = 60.0
 WELCH_SEGMENT_S = 60.0
 
 
+@lru_cache(maxsize=8)
 def _hann(n: int) -> np.ndarray:
-    """Periodic Hann window (as :func:`amplitude_spectrum`)."""
-    return 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(n) / n)
+    """Periodic Hann window (as :func:`amplitude_spectrum`); cached, read-only."""
+    w = 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(n) / n)
+    w.flags.writeable = False
+    return w
+
+
+def _power(z: np.ndarray) -> np.ndarray:
+    """|z|^2 of a complex array (without the square root of ``abs``)."""
+    return z.real * z.real + z.imag * z.imag
 
 
 class _Segmenter:
-    """Rows of a signal table cut into Welch segments of ``nper`` rows, half overlap, from the first row
-    on (trailing rows that fill no segment are never used: ``scipy.signal.welch``'s convention)."""
+    """Samples of ``k`` signals cut into Welch segments of ``nper`` samples, half overlap, from the first
+    sample on (trailing samples that fill no segment are never used: ``scipy.signal.welch``'s convention).
+    Signals are held time-contiguous (k, samples), so a segment is k contiguous rows."""
 
     def __init__(self, nper: int):
         self.nper, self.step = int(nper), int(nper) - int(nper) // 2
         self.pend: np.ndarray | None = None
+        self.parts: list[np.ndarray] = []
+        self.count = 0
 
     def push(self, x: np.ndarray) -> np.ndarray | None:
-        """Append rows ``x`` (m, k); the segments now complete as a view (n_seg, k, nper), or None."""
-        pend = x if self.pend is None else np.concatenate([self.pend, x])
-        nseg = (len(pend) - self.nper) // self.step + 1 if len(pend) >= self.nper else 0
+        """Append samples ``x`` (m, k); the segments now complete as a view (n_seg, k, nper), or None."""
+        self.parts.append(np.ascontiguousarray(np.asarray(x, float).T))
+        self.count += len(x)
+        if self.count < self.nper:        # not a segment yet: keep the pieces (one copy when complete)
+            return None
+        pend = np.concatenate(([] if self.pend is None else [self.pend]) + self.parts, axis=1)
+        self.parts = []
+        n = pend.shape[1]
+        nseg = (n - self.nper) // self.step + 1 if n >= self.nper else 0
         segs = None
         if nseg:
-            segs = np.lib.stride_tricks.sliding_window_view(pend, self.nper, axis=0)[::self.step][:nseg]
-        self.pend = pend[nseg * self.step:].copy()
+            segs = np.lib.stride_tricks.sliding_window_view(pend, self.nper, axis=1)[:, ::self.step][:, :nseg]
+            segs = segs.transpose(1, 0, 2)
+        self.pend = pend[:, nseg * self.step:].copy()
+        self.count = self.pend.shape[1]
         return segs
 
 
@@ -918,10 +938,10 @@ class StreamingSummary:
                 a = sg[:na]
                 slope = (a @ u) / (u @ u)
                 osc = a - a.mean(axis=1, keepdims=True) - slope[:, None] * u
-                self.p_ang += np.abs(np.fft.rfft(osc * w, axis=1)) ** 2
+                self.p_ang += _power(np.fft.rfft(osc * w, axis=1))
                 s = sg[na:]
                 if len(s):
-                    self.p_sig += np.abs(np.fft.rfft((s - s.mean(axis=1, keepdims=True)) * w, axis=1)) ** 2
+                    self.p_sig += _power(np.fft.rfft((s - s.mean(axis=1, keepdims=True)) * w, axis=1))
             self.seg_n += len(segs)
         if self.tr is not None:
             cols = [r.aero_torque[keep, None]] + [r.loads[keep, r.load_names.index(k), None] for k in self.tr_names]
@@ -930,11 +950,11 @@ class StreamingSummary:
                 w = _hann(self.tr.nper)
                 spec = np.fft.rfft((tsegs - tsegs.mean(axis=2, keepdims=True)) * w, axis=2)
                 sx = spec[:, 0]
-                self.pxx += np.sum(np.abs(sx) ** 2, axis=0)
+                self.pxx += np.sum(_power(sx), axis=0)
                 for j in range(len(self.tr_names)):
                     sy = spec[:, 1 + j]
                     self.pxy[j] += np.sum(np.conj(sx) * sy, axis=0)
-                    self.pyy[j] += np.sum(np.abs(sy) ** 2, axis=0)
+                    self.pyy[j] += np.sum(_power(sy), axis=0)
                 self.tr_n += len(tsegs)
         if self.fit is not None:
             span = self.expected_s or 600.0

@@ -17,18 +17,19 @@ CLI = str(Path(sys.executable).parent / "wt-drivetrain")
 CONFIGS = [str(REPO / "config" / "paper.yaml"), str(REPO / "config" / "generating.yaml")]
 
 
-def _timed(args: list[str]) -> tuple[float, float]:
-    """(wall s, peak RSS MiB) of one CLI run."""
+def _timed(args: list[str]) -> tuple[float, float, float]:
+    """(wall s, peak RSS MiB, CPU s = user + system of all its threads) of one CLI run."""
     t0 = time.perf_counter()
     p = subprocess.run(["/usr/bin/time", "-v", *args], capture_output=True, text=True)
     wall = time.perf_counter() - t0
     if p.returncode:
         raise RuntimeError(f"{' '.join(args)} failed: {p.stderr[-2000:]}")
     rss = int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", p.stderr).group(1)) / 1024
-    return wall, rss
+    cpu = sum(float(re.search(rf"{k} time \(seconds\): ([0-9.]+)", p.stderr).group(1)) for k in ("User", "System"))
+    return wall, rss, cpu
 
 
-def _simulate(duration: float, out: Path) -> tuple[float, float]:
+def _simulate(duration: float, out: Path) -> tuple[float, float, float]:
     return _timed([CLI, "simulate", *CONFIGS, "--duration", str(duration), "--wind", "turbulent",
                    "--out", str(out), "--no-progress", "--json"])
 
@@ -49,9 +50,9 @@ def _disk_write(path: Path, size: int) -> float:
     return size / dt / 1e6
 
 
-def _zstd_speed(bag: Path, limit: int = 256 << 20) -> tuple[float, int]:
-    """zstd (level 1, the writer's, one thread) compression speed of the bag's own chunk bytes [MB/s],
-    and the bag's uncompressed record bytes."""
+def _zstd_speed(bag: Path, limit: int = 256 << 20, level: int = -3) -> tuple[float, int]:
+    """zstd (``level``: -3 is the solver's bag writer's, one thread) compression speed of the bag's own
+    chunk bytes, cut into the writer's 256 KiB chunks [MB/s], and the bag's uncompressed record bytes."""
     import zstandard
 
     from wt_drivetrain.bags import McapFile, ReadReport
@@ -65,7 +66,8 @@ def _zstd_speed(bag: Path, limit: int = 256 << 20) -> tuple[float, int]:
                 b = blk.buf.tobytes()
                 chunks.append(b)
                 total += len(b)
-    c = zstandard.ZstdCompressor(level=1, write_checksum=True)
+    chunks = [b[i:i + (256 << 10)] for b in chunks for i in range(0, len(b), 256 << 10)]
+    c = zstandard.ZstdCompressor(level=level, write_checksum=True)
     t0 = time.perf_counter()
     for b in chunks:
         c.compress(b)
@@ -77,31 +79,34 @@ def run() -> list[dict]:
     with tempfile.TemporaryDirectory(prefix="wt_bench_out_") as d:
         d = Path(d)
         _simulate(2.0, d / "warm")                      # numba cache, surface cache
-        w2, r2 = _simulate(2.0, d / "s2")
-        w60, r60 = _simulate(60.0, d / "s60")
-        w600, r600 = _simulate(600.0, d / "s600")
+        w2, r2, c2 = _simulate(2.0, d / "s2")
+        w60, r60, _ = _simulate(60.0, d / "s60")
+        w600, r600, c600 = _simulate(600.0, d / "s600")
         bag = d / "s600" / "run.mcap"
         size = bag.stat().st_size
         rtf = (600 - 2) / (w600 - w2)
         rows.append({"name": "simulate --out, 600 s full rate, every topic, end to end", "value": rtf,
                      "unit": "x real time", "note": f"target >= 100x: (600 - 2) / (wall(600 s) {w600:.2f} s - "
-                                                    f"wall(2 s) {w2:.2f} s); bag {size / 2**20:.0f} MiB zstd"})
+                                                    f"wall(2 s) {w2:.2f} s); bag {size / 2**20:.0f} MiB zstd; "
+                                                    f"CPU(600 s) - CPU(2 s) {c600 - c2:.2f} s on 2 cores"})
         rows.append({"name": "simulate --out peak RSS, 60 s / 600 s", "value": r600, "unit": "MiB",
                      "note": f"target <= 600 MiB, flat: 60 s {r60:.0f} MiB, 600 s {r600:.0f} MiB, 2 s {r2:.0f} MiB"})
-        wa, ra = _timed([CLI, "analyze", str(bag), "--json"])
+        wa, ra, ca = _timed([CLI, "analyze", str(bag), "--json"])
         rows.append({"name": "analyze of the 600 s bag", "value": 600.0 / wa, "unit": "simulated s per wall s",
                      "note": f"target >= 100; {wa:.2f} s wall (process start and summary included), "
-                             f"peak RSS {ra:.0f} MiB (target <= 600 MiB)"})
-        wi, _ = _timed([CLI, "info", str(bag), "--quick"])
+                             f"peak RSS {ra:.0f} MiB (target <= 600 MiB), CPU {ca:.2f} s"})
+        wi, _, _ = _timed([CLI, "info", str(bag), "--quick"])
         rows.append({"name": "info --quick of the 600 s bag (summary only)", "value": wi, "unit": "s", "note": ""})
         disk = _disk_write(d / "disk.bin", size)
         zs, raw = _zstd_speed(bag)
+        z1, _ = _zstd_speed(bag, level=1)
         rows.append({"name": "machine limit: sequential disk write of the bag's size", "value": disk, "unit": "MB/s",
                      "note": f"{size / 1e6:.0f} MB in {size / 1e6 / disk:.2f} s (floor of any writer of this bag)"})
-        rows.append({"name": "machine limit: zstd level 1 compression of the bag's bytes (1 thread)", "value": zs,
-                     "unit": "MB/s", "note": f"{raw / 1e6:.0f} MB of records: {raw / 1e6 / zs:.2f} s on one core "
-                                             f"= {600 / (raw / 1e6 / zs):.0f}x real time if compression were all; "
-                                             f"the writer compresses in 2 threads beside the solver"})
+        rows.append({"name": "machine limit: zstd level -3 (the writer's) compression of the bag's bytes (1 thread)",
+                     "value": zs, "unit": "MB/s",
+                     "note": f"{raw / 1e6:.0f} MB of records: {raw / 1e6 / zs:.2f} s on one core "
+                             f"= {600 / (raw / 1e6 / zs):.0f}x real time if compression were all; level 1: {z1:.0f} MB/s "
+                             f"({raw / 1e6 / z1:.2f} s); the writer compresses in 2 threads beside the solver"})
     return rows
 
 

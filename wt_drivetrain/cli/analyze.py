@@ -29,7 +29,9 @@ def register(sub) -> argparse.ArgumentParser:
 def run(args) -> int:
     from ..analysis import load_run, summarize_streamed
     from . import UsageError
+    from .simulate import fixed_mmap_threshold
 
+    fixed_mmap_threshold()            # the reader's chunk arrays are freed in several threads, as simulate's
     data = load_run(args.bag, lean=True)
     if args.config:
         from ._common import config_from_args

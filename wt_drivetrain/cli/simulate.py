@@ -57,6 +57,22 @@ def clean_outdir(out: Path) -> list[str]:
     return removed
 
 
+def fixed_mmap_threshold(size: int = 1 << 20) -> bool:
+    """Have glibc's malloc serve blocks of ``size`` bytes and more by mmap, returned to the system when
+    freed (``mallopt(M_MMAP_THRESHOLD)``, which also stops its dynamic threshold): the per-block arrays of
+    a streamed run, allocated and freed in several threads, otherwise stay in the threads' heaps and the
+    resident memory grows with the run (measured on a 600 s run: peak RSS 319-367 MiB without, 287-296
+    MiB with; 60 s: 266 MiB).  False where there is no glibc (the setting is then the platform's)."""
+    import ctypes
+    import ctypes.util
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        return bool(libc.mallopt(-3, int(size)))        # M_MMAP_THRESHOLD = -3 (malloc.h)
+    except (OSError, AttributeError):
+        return False
+
+
 def run(args) -> int:
     from ..bags import BagError
     from ..coupling.solver import CsvSink, McapSink, Simulation, SummarySink, ThreadedSink
@@ -69,6 +85,7 @@ def run(args) -> int:
     if args.every < 1:
         raise UsageError(f"--every {args.every}: must be >= 1")
     config = config_from_args(args)
+    fixed_mmap_threshold()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         sim = Simulation(config, args.duration)

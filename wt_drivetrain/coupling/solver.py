@@ -363,7 +363,7 @@ class ThreadedSink:
     queue of at most ``depth`` blocks (memory stays bounded); the blocks reach the sink in order.  An
     error in the sink is raised in the caller's thread at the next :meth:`write` or at :meth:`close`."""
 
-    def __init__(self, sink, depth: int = 2, name: str = "sink"):
+    def __init__(self, sink, depth: int = 1, name: str = "sink"):
         import queue
         import threading
 
