@@ -118,3 +118,42 @@ def test_streamed_simulate_summary_equals_in_memory(tmp_path):
     assert s["lss_del_m4_1hz"] == pytest.approx(ref["lss_del_m4_1hz"], rel=1e-12)
     a = json.loads(cli("analyze", tmp_path / "run.mcap", "--json", check=True).stdout)
     assert a["samples"] == 25001 and a["loads"]["hss"]["max"] == pytest.approx(ref["loads"]["hss"]["max"], rel=1e-12)
+
+
+def test_threaded_sink_keeps_order_and_raises_the_sinks_error_in_the_caller(tmp_path):
+    """ThreadedSink (simulate's bag and summary threads): blocks reach the sink in order, the result is
+    the unthreaded one, and an error inside the sink's thread stops the run with that error (the other
+    sinks aborted: the bag written so far stays readable)."""
+    import warnings
+
+    from wt_drivetrain.bags import info
+    from wt_drivetrain.coupling.solver import McapSink, Simulation, ThreadedSink
+    from wt_drivetrain.params import load_config
+
+    class Rows:
+        def __init__(self, fail_at=None):
+            self.first, self.fail_at, self.aborted = [], fail_at, False
+
+        def write(self, b):
+            if self.fail_at is not None and b.first_step >= self.fail_at:
+                raise OSError(28, "No space left on device")
+            self.first.append(b.first_step)
+
+        def close(self):
+            pass
+
+        def abort(self):
+            self.aborted = True
+
+    cfg = load_config([PAPER_YAML])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ok = Rows()
+        Simulation(cfg, 3.0).run(sink=[ThreadedSink(ok)], keep=False, block_steps=500)
+        assert ok.first == list(range(0, 3000, 500))
+        bad, bag = Rows(fail_at=1000), tmp_path / "cut.mcap"
+        with pytest.raises(OSError, match="No space left"):
+            Simulation(cfg, 3.0).run(sink=[ThreadedSink(McapSink(bag)), ThreadedSink(bad)], keep=False,
+                                     block_steps=500)
+    assert bad.aborted and bad.first == [0, 500]
+    assert info(bag).report.messages >= 8 * 1000          # the blocks before the error, readable
