@@ -57,12 +57,13 @@ def clean_outdir(out: Path) -> list[str]:
     return removed
 
 
-def fixed_mmap_threshold(size: int = 1 << 20) -> bool:
+def fixed_mmap_threshold(size: int = 8 << 20) -> bool:
     """Have glibc's malloc serve blocks of ``size`` bytes and more by mmap, returned to the system when
     freed (``mallopt(M_MMAP_THRESHOLD)``, which also stops its dynamic threshold): the per-block arrays of
     a streamed run, allocated and freed in several threads, otherwise stay in the threads' heaps and the
-    resident memory grows with the run (measured on a 600 s run: peak RSS 319-367 MiB without, 287-296
-    MiB with; 60 s: 266 MiB).  False where there is no glibc (the setting is then the platform's)."""
+    resident memory grows with the run.  Measured by hand on a 600 s run (loaded machine, one run each):
+    peak RSS 335 MiB without, 294 MiB at 1 MiB (system CPU 3.1 s: every large array page-faulted anew),
+    301 MiB at 8 MiB (system CPU 2.1 s; 1.3 s without).  False where there is no glibc."""
     import ctypes
     import ctypes.util
 
