@@ -599,6 +599,19 @@ def dof_spectra(run: RunData, skip_s: float = 0.0) -> tuple[np.ndarray, np.ndarr
     return cols[0][0], np.column_stack([c[1] for c in cols])
 
 
+#: how the labelling tolerances are formed (in the summary as ``label_tolerance_rule``)
+TOLERANCE_RULE = (f"line (nP, mesh, electrical): 0.5 bin + {LINE_TOLERANCE:g} f; coupled mode: "
+                  f"0.5 bin + max({MODE_TOLERANCE:g}, zeta) f")
+
+
+def _resonance_entries(tp: dict, refs: dict, tol: float, duration: float, damping: dict) -> dict:
+    """``aero_to_shaft_resonances`` of the summary: the transfer-function peaks, labelled."""
+    return {name: [{"frequency_hz": p.frequency_hz, "gain": p.amplitude, "prominence": p.prominence, "label": p.label}
+                   for p in label_peaks(peaks, refs, tol,
+                                        reference_tolerances(refs, min(1.0 / 5.0, 2.0 / max(duration, 1e-9)), damping))]
+            for name, peaks in tp.items()}
+
+
 def summarize(run: RunData, config=None, n_peaks: int = 5, skip_s: float = 0.0) -> dict:
     """JSON-ready summary: speeds, shaft torques (mean, peak, DAF), LSS DEL, spectral peaks per DOF,
     labelled with the modal and excitation frequencies when ``config`` is given."""
@@ -679,16 +692,10 @@ def summarize(run: RunData, config=None, n_peaks: int = 5, skip_s: float = 0.0) 
         if turbulent and run.aero_torque is not None and run.loads is not None:
             tp = transfer_peaks_many(run.aero_torque[keep],
                                      {name: run.load(name)[keep] for name in SHAFTS if name in run.load_names}, fs, n=10)
-            out["aero_to_shaft_resonances"] = {
-                name: [{"frequency_hz": p.frequency_hz, "gain": p.amplitude, "prominence": p.prominence,
-                        "label": p.label}
-                       for p in label_peaks(peaks, refs, tol,
-                                            reference_tolerances(refs, min(1.0 / 5.0, 2.0 / max(duration, 1e-9)), damping))]
-                for name, peaks in tp.items()}
+            out["aero_to_shaft_resonances"] = _resonance_entries(tp, refs, tol, duration, damping)
         if refs:
             out["label_tolerance_hz"] = tols
-            out["label_tolerance_rule"] = (f"line (nP, mesh, electrical): 0.5 bin + {LINE_TOLERANCE:g} f; coupled mode: "
-                                           f"0.5 bin + max({MODE_TOLERANCE:g}, zeta) f")
+            out["label_tolerance_rule"] = TOLERANCE_RULE
     if refs:
         out["reference_frequencies_hz"] = refs
     return out
@@ -1041,16 +1048,10 @@ class StreamingSummary:
                                     {nm: self.pxy[j] / k for j, nm in enumerate(self.tr_names)},
                                     {nm: self.pyy[j] / k for j, nm in enumerate(self.tr_names)},
                                     0.4, 100.0, 10, 1.05, 0.9)
-            out["aero_to_shaft_resonances"] = {
-                name: [{"frequency_hz": p.frequency_hz, "gain": p.amplitude, "prominence": p.prominence,
-                        "label": p.label}
-                       for p in label_peaks(peaks, refs, tol,
-                                            reference_tolerances(refs, min(1.0 / 5.0, 2.0 / max(duration, 1e-9)), damping))]
-                for name, peaks in tp.items()}
+            out["aero_to_shaft_resonances"] = _resonance_entries(tp, refs, tol, duration, damping)
         if refs:
             out["label_tolerance_hz"] = tols
-            out["label_tolerance_rule"] = (f"line (nP, mesh, electrical): 0.5 bin + {LINE_TOLERANCE:g} f; coupled mode: "
-                                           f"0.5 bin + max({MODE_TOLERANCE:g}, zeta) f")
+            out["label_tolerance_rule"] = TOLERANCE_RULE
             out["reference_frequencies_hz"] = refs
         return out
 
