@@ -57,10 +57,26 @@ def clean_outdir(out: Path) -> list[str]:
     return removed
 
 
+def fixed_mmap_threshold(size: int = 8 << 20) -> bool:
+    """Have glibc's malloc serve blocks of ``size`` bytes and more by mmap, returned to the system when
+    freed (``mallopt(M_MMAP_THRESHOLD)``, which also stops its dynamic threshold): the per-block arrays of
+    a streamed run, allocated and freed in several threads, otherwise stay in the threads' heaps and the
+    resident memory grows with the run.  Measured by hand on a 600 s run (loaded machine, one run each):
+    peak RSS 335 MiB without, 294 MiB at 1 MiB (system CPU 3.1 s: every large array page-faulted anew),
+    301 MiB at 8 MiB (system CPU 2.1 s; 1.3 s without).  False where there is no glibc."""
+    import ctypes
+    import ctypes.util
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        return bool(libc.mallopt(-3, int(size)))        # M_MMAP_THRESHOLD = -3 (malloc.h)
+    except (OSError, AttributeError):
+        return False
+
+
 def run(args) -> int:
-    from ..analysis import summarize
     from ..bags import BagError
-    from ..coupling.solver import CsvSink, KeepSink, McapSink, Simulation
+    from ..coupling.solver import CsvSink, McapSink, Simulation, SummarySink, ThreadedSink
     from . import UsageError
 
     if args.wind:
@@ -70,6 +86,7 @@ def run(args) -> int:
     if args.every < 1:
         raise UsageError(f"--every {args.every}: must be >= 1")
     config = config_from_args(args)
+    fixed_mmap_threshold()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         sim = Simulation(config, args.duration)
@@ -78,15 +95,16 @@ def run(args) -> int:
         written = ["run.mcap"] + (["run.csv"] if args.csv else [])
         (out / MANIFEST).write_text("\n".join(written) + "\n")
         mcap = out / "run.mcap"
-        keep = KeepSink()
-        sinks = [McapSink(mcap, every=args.every), keep] + ([CsvSink(out / "run.csv", every=args.every)]
-                                                           if args.csv else [])
+        keep = SummarySink(config, skip_s=args.skip, expected_s=args.duration or sim.duration)
+        # the bag and the summary each in a thread of their own beside the solver (ThreadedSink)
+        sinks = [ThreadedSink(McapSink(mcap, every=args.every), name="mcap"), ThreadedSink(keep, name="summary")] \
+            + ([CsvSink(out / "run.csv", every=args.every)] if args.csv else [])
         try:
             res = sim.run(args.duration, progress=not args.no_progress and not args.json, method=args.method,
                           sink=sinks, keep=False)
         except (BagError, OSError) as exc:
             raise UsageError(f"--out {out}: cannot write the run ({getattr(exc, 'strerror', None) or exc})") from None
-    summary = summarize(keep.run_data(), config, skip_s=args.skip)
+    summary = keep.result()         # AnalysisError (e.g. --skip beyond the run): exit 2, named
     summary.update({"wall_time_s": res.wall_time_s, "real_time_factor": res.real_time_factor,
                     "total_wall_s": res.total_wall_s, "mcap": str(mcap), "initial": sim.initial_note,
                     "replaced_files": removed, "warnings": sorted({str(w.message) for w in caught})})
