@@ -305,10 +305,14 @@ def test_skip_beyond_the_run_and_real_process_exit(files, tmp_path):
     assert p.returncode == 2 and "Traceback" not in p.stderr, p.stderr
     assert "--skip 5 s" in p.stderr and "0.1 s" in p.stderr
     bag = out / "run.mcap"
-    if bag.exists():  # written before the summary: analyze it with a too long --skip as well
-        p = subprocess.run([PY, "-m", "wt_drivetrain.cli", "analyze", str(bag), "--skip", "1"],
-                           capture_output=True, text=True, env=_env(), timeout=300)
-        assert p.returncode == 2 and "Traceback" not in p.stderr and "--skip 1 s" in p.stderr, p.stderr
+    assert not bag.exists()             # refused before the run, nothing written
+    p = subprocess.run([PY, "-m", "wt_drivetrain.cli", "simulate", str(PAPER_YAML), str(GEN), "--duration", "0.1",
+                        "--out", str(out), "--no-progress", *FAST], capture_output=True, text=True, env=_env(),
+                       timeout=300)
+    assert p.returncode == 0 and bag.exists(), p.stderr
+    p = subprocess.run([PY, "-m", "wt_drivetrain.cli", "analyze", str(bag), "--skip", "1"],
+                       capture_output=True, text=True, env=_env(), timeout=300)
+    assert p.returncode == 2 and "Traceback" not in p.stderr and "--skip 1 s" in p.stderr, p.stderr
     p = subprocess.run([PY, "-m", "wt_drivetrain.cli", "simulate", str(PAPER_YAML), str(files["node_plain"]),
                         "--out", str(out)], capture_output=True, text=True, env=_env(), timeout=300)
     assert p.returncode == 2 and p.stderr.count("\n") == 1 and "'aero_node'" in p.stderr, p.stderr

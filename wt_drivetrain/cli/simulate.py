@@ -90,6 +90,12 @@ def run(args) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         sim = Simulation(config, args.duration)
+        duration = args.duration or sim.duration
+        dt = config.simulation.step
+        if args.skip > 0 and args.skip > duration - 16 * dt * args.every:
+            # checked before the run (summarize would refuse it after the whole simulation)
+            raise UsageError(f"--skip {args.skip:g} s: out of range, allowed 0 <= skip and at least 16 samples "
+                             f"left of the run's {duration:g} s (step {dt:g} s)")
         out = ensure_outdir(args.out)
         removed = clean_outdir(out)
         written = ["run.mcap"] + (["run.csv"] if args.csv else [])
