@@ -179,6 +179,10 @@ class RecorderNode(WtNode):
         # time by design (counted by them as `skipped`), so they are not checked here
         stride = self.every if name == "/clock" else 1
         gapless = name == "/clock" or any(name == self.topic(k) for k in DRIVETRAIN_KEYS)
+        # part of the run (``record``: started with it, before its first step): these topics start at k = 0,
+        # so a first message at k > 0 means the ones before it were lost (a recorder joining a run late, as
+        # ``ros2 run`` may, counts from its first message)
+        first_k = 0 if self.record else None
 
         headered = msg_type != schema.CLOCK
         from_drivetrain = any(name == self.topic(k) for k in DRIVETRAIN_KEYS + ("speeds",))
@@ -214,7 +218,10 @@ class RecorderNode(WtNode):
             prev = last_k.get(_name, -1)
             if k > prev:
                 last_k[_name] = k
-                if gapless and prev >= 0 and k - prev > stride:
+                known = prev >= 0
+                if not known and first_k is not None:
+                    prev, known = first_k - stride, True    # as if the message before the first expected one came
+                if gapless and known and k - prev > stride:
                     lost = (k - prev) // stride - 1
                     self.drops += lost
                     self.stats["drops"] = self.drops
