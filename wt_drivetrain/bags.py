@@ -197,19 +197,25 @@ class BagWriter:
         self._emit(comp)
         chunk_len = self._pos - start
         mi_start = self._pos
-        offsets = {}
-        parts = []
-        pos = self._pos
-        for cid, (times, offs) in index.items():
-            offsets[cid] = pos
-            n = len(times)
-            pairs = np.empty((n, 2), dtype="<u8")
-            pairs[:, 0] = times
-            pairs[:, 1] = offs
-            parts.append(struct.pack("<BQHI", _OP_MESSAGE_INDEX, 2 + 4 + 16 * n, cid, 16 * n))
-            parts.append(pairs.tobytes())
-            pos += 15 + 16 * n
-        self._emit(b"".join(parts))
+        if isinstance(index, tuple):        # write_steps: (cids, bytes) of equal-length records
+            cids, mi = index
+            step = len(mi) // len(cids)
+            offsets = {cid: mi_start + k * step for k, cid in enumerate(cids)}
+            self._emit(mi)
+        else:
+            offsets = {}
+            parts = []
+            pos = self._pos
+            for cid, (times, offs) in index.items():
+                offsets[cid] = pos
+                n = len(times)
+                pairs = np.empty((n, 2), dtype="<u8")
+                pairs[:, 0] = times
+                pairs[:, 1] = offs
+                parts.append(struct.pack("<BQHI", _OP_MESSAGE_INDEX, 2 + 4 + 16 * n, cid, 16 * n))
+                parts.append(pairs.tobytes())
+                pos += 15 + 16 * n
+            self._emit(b"".join(parts))
         self._chunk_indexes.append(rec.ChunkIndex(
             message_start_time=t0, message_end_time=t1, chunk_start_offset=start, chunk_length=chunk_len,
             message_index_offsets=offsets, message_index_length=self._pos - mi_start,
@@ -335,12 +341,16 @@ class BagWriter:
             from concurrent.futures import ThreadPoolExecutor
 
             self._pool = ThreadPoolExecutor(self._threads, thread_name_prefix="mcap-zstd")
-        rows = np.arange(min(per, n), dtype=np.int64) * S     # record offsets within a chunk, per step
+        full = n // per
+        mi_full = self._index_records(cids, col, S, stamps[:full * per].reshape(full, per)) if full else None
         for a in range(0, n, per):
             b = min(n, a + per)
             m = b - a
             st = stamps[a:b]
-            index = {cid: (st, rows[:m] + int(o)) for cid, o in zip(cids, col)}
+            if m == per:
+                index = (cids, memoryview(mi_full[a // per].reshape(-1)))
+            else:
+                index = (cids, memoryview(self._index_records(cids, col, S, st[None, :])[0].reshape(-1)))
             raw = memoryview(buf[a:b].reshape(-1))
             if self._pool is not None:
                 self._pending.append((self._pool.submit(self._compress, raw), m * S, int(st.min()),
@@ -349,6 +359,26 @@ class BagWriter:
                 self._write_chunk(raw, int(st.min()), int(st.max()), index)
         # the previous call's chunks are done by now (usually): write them, keep this call's in flight
         self._drain(keep=-(-n // per))
+
+    @staticmethod
+    def _index_records(cids: list[int], col: np.ndarray, S: int, st: np.ndarray) -> np.ndarray:
+        """Message-index records of ``len(st)`` chunks of ``st.shape[1]`` steps each (``st``: their
+        stamps; step records of ``S`` bytes, stream ``k``'s message at byte ``col[k]`` of a step), for
+        all chunks at once: (chunks, len(cids), 15 + 16 m) bytes, one record per channel in ``cids``
+        order (the layout the per-chunk loop of :meth:`_emit_chunk` writes)."""
+        nch, m = st.shape
+        w = 15 + 16 * m
+        out = np.empty((nch, len(cids), w), dtype=np.uint8)
+        pairs = out[:, :, 15:].view()
+        for k, cid in enumerate(cids):
+            out[:, k, :15] = np.frombuffer(struct.pack("<BQHI", _OP_MESSAGE_INDEX, 2 + 4 + 16 * m, cid, 16 * m),
+                                           dtype=np.uint8)
+        pr = np.empty((nch, len(cids), m, 2), dtype="<u8")
+        pr[:, :, :, 0] = st[:, None, :]
+        pr[:, :, :, 1] = (np.arange(m, dtype=np.uint64) * np.uint64(S))[None, None, :] + \
+            np.asarray(col[:len(cids)], dtype=np.uint64)[None, :, None]
+        pairs[:] = pr.view(np.uint8).reshape(nch, len(cids), 16 * m)
+        return out
 
     # ------------------------------------------------------------------------------------------
     def flush(self) -> None:
