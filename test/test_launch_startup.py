@@ -135,3 +135,57 @@ def test_zygote_nodes_are_the_launchers_children_in_own_sessions(ros_env, tmp_pa
     assert set(pids) == {"clock_node", "aero_node", "generator_node", "drivetrain_node"}, out
     time.sleep(0.2)
     assert all(not Path(f"/proc/{pid}").exists() or _ppid(pid) != proc.pid for pid in pids.values())
+
+
+def _marked_processes(mark: str) -> list[int]:
+    found = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                if f"WT_TEST_MARK={mark}".encode() in (d / "environ").read_bytes().split(b"\0"):
+                    found.append(int(d.name))
+            except OSError:
+                continue
+    return found
+
+
+@pytest.mark.skipif(not launcher.zygote_enabled({}), reason="Linux only (fork, prctl)")
+def test_early_zygote_gone_when_the_cli_refuses_its_input(ros_env, tmp_path):
+    """``wt-drivetrain launch`` starts the zygote before it parses its input; a refused input (exit 2) leaves
+    no process behind (none carries the environment marker of this command after it exited)."""
+    mark = f"{os.getpid()}-{time.monotonic_ns()}"
+    wt = str(Path(sys.prefix) / "bin" / "wt-drivetrain")
+    for args in (["missing.yaml"], [str(REPO / "config" / "paper.yaml"), "--duration", "-1"], ["--bogus-option"]):
+        res = subprocess.run([wt, "launch", *args], env=dict(ros_env, WT_TEST_MARK=mark), cwd=tmp_path,
+                             capture_output=True, text=True, timeout=120)
+        assert res.returncode == 2, res.stderr
+        assert _marked_processes(mark) == [], (args, res.stderr)
+
+
+@pytest.mark.skipif(not launcher.zygote_enabled({}), reason="Linux only (fork, prctl)")
+def test_early_zygote_is_taken_only_for_the_same_environment(monkeypatch):
+    """An early zygote is alive until taken or ended; a run with another environment (but for the per-run
+    variables) does not take it: it is ended, its pipes closed."""
+    monkeypatch.setenv("WT_DRIVETRAIN_ZYGOTE", "1")
+    launcher.start_zygote_early()
+    early = launcher._early
+    assert early is not None and early["proc"].poll() is None
+    same = dict(early["env"], ROS_DOMAIN_ID="77", WT_DRIVETRAIN_RUN_ID="run-x", FASTRTPS_DEFAULT_PROFILES_FILE="/x")
+    assert launcher._take_early_zygote(same, launcher.EARLY_PAIRS + 1) is None      # too many nodes
+    assert early["proc"].returncode is not None and launcher._early is None
+    launcher.start_zygote_early()
+    early = launcher._early
+    assert launcher._take_early_zygote(dict(same, PYTHONPATH="/elsewhere"), 4) is None
+    assert early["proc"].returncode is not None and launcher._early is None
+    for _r, w_in, r_out, _w in early["pairs"]:
+        with pytest.raises(OSError):
+            os.fstat(w_in)
+        with pytest.raises(OSError):
+            os.fstat(r_out)
+    launcher.start_zygote_early()
+    early = launcher._early
+    taken = launcher._take_early_zygote(same, 4)
+    assert taken is early and launcher._early is None
+    launcher._early = taken                 # not used for a run here: end it as the CLI would
+    launcher.discard_early_zygote()
+    assert taken["proc"].returncode is not None

@@ -185,10 +185,11 @@ def _gate_main(argv: list[str], launcher_pid: int | None = None, prepared: bool 
 _PR_SET_CHILD_SUBREAPER = 36
 
 
-def _zygote_main() -> int:
-    """``python -m wt_drivetrain.launcher zygote``: one JSON line on stdin, ``{"launcher": PID, "nodes":
+def _zygote_main(early: bool = False) -> int:
+    """``python -m wt_drivetrain.launcher zygote [early]``: one JSON line on stdin, ``{"launcher": PID, "nodes":
     [{"name", "argv": [MODULE, ...], "stdin": FD, "stdout": FD}, ...]}`` (the file descriptors passed by the
-    launcher).  Imports what every node module needs once (rclpy, numpy, numba, scipy.linalg, the node
+    launcher; started early, also ``"env"``: the nodes' environment, ``"close"``: unused fds; an empty
+    stdin: exit 0 at once).  Imports what every node module needs once (rclpy, numpy, numba, scipy.linalg, the node
     modules and their message types; no ROS context, no thread of ours), then forks one process per node
     (its own session; stdin / stdout+stderr on its pipes), prints ``{"name", "pid"}`` per node and exits, so
     the nodes are re-parented to the launcher (a child subreaper meanwhile).  Each forked process runs the
@@ -198,11 +199,25 @@ def _zygote_main() -> int:
     import io
     import traceback
 
-    spec = json.loads(sys.stdin.readline())
-    nodes = spec["nodes"]
-    mods = {}
     import rclpy  # noqa: F401
     import rclpy.node  # noqa: F401
+
+    if early:               # started before the CLI's checks (start_zygote_early): import while they run
+        for name in EARLY_MODULES:
+            mod = importlib.import_module(name)
+            for extra in getattr(mod, "PRELOAD", ()):
+                importlib.import_module(extra)
+    line = sys.stdin.readline()
+    if not line.strip():        # the launcher did not need us (refused input, another environment)
+        return 0
+    spec = json.loads(line)
+    if "env" in spec:           # the launcher's node environment (+ run id, Fast DDS profile, domain)
+        os.environ.clear()
+        os.environ.update(spec["env"])
+    for fd in spec.get("close", ()):        # pipe ends passed early but not needed by this run
+        os.close(fd)
+    nodes = spec["nodes"]
+    mods = {}
 
     messages: list[str] = []
     for s in nodes:
@@ -260,6 +275,95 @@ def _zygote_main() -> int:
                 os._exit(int(code))
         print(json.dumps({"name": s["name"], "pid": pid}), flush=True)
     os._exit(0)
+
+
+#: node modules every ``wt-drivetrain launch`` forks, imported by an early zygote before its spec arrives
+EARLY_MODULES = ("wt_drivetrain.nodes.aero", "wt_drivetrain.nodes.drivetrain", "wt_drivetrain.nodes.generator",
+                 "wt_drivetrain.nodes.clock")
+#: pipe pairs (stdin, output) an early zygote gets: one per possible node (4 + recorder + controller)
+EARLY_PAIRS = 6
+#: variables the launcher sets per run (told to the zygote with its spec); every other one must be equal
+_PER_RUN_VARS = ("ROS_DOMAIN_ID", "WT_DRIVETRAIN_RUN_ID", "FASTRTPS_DEFAULT_PROFILES_FILE")
+_early: dict | None = None
+
+
+def _early_env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def start_zygote_early() -> None:
+    """Start the zygote (:func:`_zygote_main`, ``early``) now, before the CLI parses and checks its input,
+    so that its imports (rclpy, numpy, numba, scipy.linalg, the node modules: ~1.5 s CPU) overlap the CLI's
+    own work on the other core.  It gets :data:`EARLY_PAIRS` pipe pairs and waits for its spec; a
+    :class:`Launcher` in this process takes it (:meth:`Launcher._start_zygote`) when its node environment
+    equals this one but for :data:`_PER_RUN_VARS`, else it is ended (:func:`discard_early_zygote`).
+    This process is a child subreaper from now on until the zygote has exited."""
+    global _early
+    if _early is not None or not zygote_enabled(os.environ):
+        return
+    env = _early_env()
+    pairs = []
+    try:
+        for _ in range(EARLY_PAIRS):
+            r_in, w_in = os.pipe()
+            r_out, w_out = os.pipe()
+            pairs.append((r_in, w_in, r_out, w_out))
+    except OSError:
+        for pr in pairs:
+            for fd in pr:
+                os.close(fd)
+        return
+    theirs = [fd for r_in, _w, _r, w_out in pairs for fd in (r_in, w_out)]
+    _PRCTL(_PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0)
+    try:
+        proc = subprocess.Popen([sys.executable, "-m", "wt_drivetrain.launcher", "zygote", "early"], env=env,
+                                stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                pass_fds=theirs, preexec_fn=_child_setup(os.getpid()))
+    except BaseException:
+        _PRCTL(_PR_SET_CHILD_SUBREAPER, 0, 0, 0, 0)
+        for pr in pairs:
+            for fd in pr:
+                os.close(fd)
+        raise
+    for fd in theirs:
+        os.close(fd)
+    _early = {"proc": proc, "env": env, "pairs": pairs}
+
+
+def discard_early_zygote() -> None:
+    """End an early zygote no launcher took (nothing forked yet: it only imports)."""
+    global _early
+    early, _early = _early, None
+    if early is None:
+        return
+    proc = early["proc"]
+    with contextlib.suppress(OSError):
+        proc.kill()
+    with contextlib.suppress(Exception):
+        proc.communicate(timeout=10.0)
+    _PRCTL(_PR_SET_CHILD_SUBREAPER, 0, 0, 0, 0)
+    for _r, w_in, r_out, _w in early["pairs"]:
+        os.close(w_in)
+        os.close(r_out)
+
+
+def _take_early_zygote(node_env: dict[str, str], n_nodes: int):
+    """The early zygote if it fits this run (alive, enough pipes, same environment but for
+    :data:`_PER_RUN_VARS`), else None (an unfit one is ended)."""
+    global _early
+    early = _early
+    if early is None:
+        return None
+    def strip(e):
+        return {k: v for k, v in e.items() if k not in _PER_RUN_VARS}
+    if early["proc"].poll() is not None or n_nodes > len(early["pairs"]) or strip(early["env"]) != strip(node_env):
+        discard_early_zygote()
+        return None
+    _early = None
+    return early
 
 
 class _Forked:
@@ -772,6 +876,29 @@ class Launcher:
     def _start_zygote(self):
         """Start the zygote (:func:`_zygote_main`) with a stdin and an output pipe per node; this process
         is a child subreaper until the zygote has exited (:meth:`_collect_zygote`)."""
+        early = _take_early_zygote(self.node_env, len(self.nodes))
+        if early is not None:       # started by the CLI before its checks (start_zygote_early)
+            specs, ends, unused = [], [], []
+            for i, (r_in, w_in, r_out, w_out) in enumerate(early["pairs"]):
+                if i < len(self.nodes):
+                    n = self.nodes[i]
+                    specs.append({"name": n.name, "argv": n.argv[n.argv.index("gate") + 1:], "stdin": r_in,
+                                  "stdout": w_out})
+                    ends.append((n, w_in, r_out))
+                else:
+                    unused.append((r_in, w_out))
+                    os.close(w_in)
+                    os.close(r_out)
+            proc = early["proc"]
+            try:
+                proc.stdin.write(json.dumps({"launcher": os.getpid(), "nodes": specs, "env": self.node_env,
+                                             "close": [fd for pr in unused for fd in pr]}) + "\n")
+                proc.stdin.close()
+            except (BrokenPipeError, OSError):
+                pass
+            proc.stdin = None
+            self._zygote = (proc, ends)
+            return self._zygote
         specs, ends = [], []
         for n in self.nodes:
             r_in, w_in = os.pipe()
@@ -1171,6 +1298,6 @@ if __name__ == "__main__":
     if _cmd == "probe":
         sys.exit(_probe_main(_rest))
     if _cmd == "zygote":
-        sys.exit(_zygote_main())
+        sys.exit(_zygote_main(early=_rest == ["early"]))
     print("usage: python -m wt_drivetrain.launcher gate MODULE [ARGS] | probe NAMESPACE | zygote", file=sys.stderr)
     sys.exit(2)

@@ -75,6 +75,19 @@ def main(argv: list[str] | None = None) -> int:
     """Run one command; exit codes: 0 done, 2 bad input (any user input: one line naming it, no traceback),
     1 internal error (one line and a hint to rerun with ``--debug``), 130 interrupted, 141 broken pipe."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    if [a for a in argv if a != "--debug"][:1] == ["launch"]:
+        # the node zygote's imports overlap the parser's and the checks (docs/ros.md "Start-up and exit")
+        from ..launcher import discard_early_zygote, start_zygote_early
+
+        start_zygote_early()
+        try:
+            return _main(argv)
+        finally:
+            discard_early_zygote()      # not taken by a launcher (bad input, --help): ended
+    return _main(argv)
+
+
+def _main(argv: list[str]) -> int:
     debug = "--debug" in argv
     argv = [a for a in argv if a != "--debug"]
     parser = build_parser()
