@@ -157,27 +157,11 @@ def param_latency(duration: float = 5.0) -> dict:
             "n": len(lat), "missed": missed}
 
 
-def _descendants(pid: int) -> set[int]:
-    parents = {}
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                parents[int(d.name)] = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            except (OSError, ValueError, IndexError):
-                pass
-    out, todo = set(), [pid]
-    while todo:
-        p = todo.pop()
-        for c, pp in parents.items():
-            if pp == p and c not in out:
-                out.add(c)
-                todo.append(c)
-    return out
-
-
 def orphan_exit() -> dict:
     """``wt-drivetrain launch --record`` SIGKILLed mid-run (issue 12 item 2): seconds from the kill to each
     node process gone (they notice the re-parenting, stop as on SIGTERM, the recorder finalises its bag)."""
+    from test.test_ros_isolation import _alive, _descendants   # the test's /proc helpers
+
     wt = str(Path(sys.prefix) / "bin" / "wt-drivetrain")
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / "killed.mcap"
@@ -197,7 +181,7 @@ def orphan_exit() -> dict:
             gone, left = {}, set(kids)
             while left and time.monotonic() - t_kill < 30:
                 for p in list(left):
-                    if not Path(f"/proc/{p}").exists() or "zombie" in _state(p):
+                    if not _alive(p):
                         gone[p] = time.monotonic() - t_kill
                         left.discard(p)
                 time.sleep(0.01)
@@ -208,13 +192,6 @@ def orphan_exit() -> dict:
                 proc.kill()
             proc.wait()
         return {"slowest": max(gone.values()), "all": sorted(gone.values()), "bag": bag.stat().st_size}
-
-
-def _state(pid: int) -> str:
-    try:
-        return "zombie" if (Path(f"/proc/{pid}") / "stat").read_text().rsplit(")", 1)[1].split()[0] == "Z" else ""
-    except (OSError, IndexError):
-        return "zombie"
 
 
 FLOOR = r"""

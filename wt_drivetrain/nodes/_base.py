@@ -456,7 +456,6 @@ class WtNode:
     def wait_for_readers(self, pubs: list[tuple[Any, int, str]]) -> None:
         """Block (logging what is missing) until each publisher has matched ``n`` readers and the
         nodes named in ``who`` (comma-separated) are among them."""
-        last_log = -1e9
 
         def short(p, n, who) -> bool:
             count = p.get_subscription_count()
@@ -470,37 +469,50 @@ class WtNode:
                 return True
             return count < sum(1 for nm in names if nm in WT_NODE_NAMES)
 
-        while True:
-            missing = [(p, n, who) for p, n, who in pubs if short(p, n, who)]
-            if not missing:
-                return
-            self.check_signal()
-            self.check_graph()
-            now = time.monotonic()
-            if now - last_log > 2.0:
-                text = "; ".join(f"{p.topic_name} has {p.get_subscription_count()}/{n} readers (waiting for {who})"
-                                 for p, n, who in missing)
-                self.log.info(f"waiting: {text}")
-                self.diagnostics(1, f"waiting for {', '.join(who for _p, _n, who in missing)}", force=True)
-                last_log = now
-            self.loop.spin_once(0.02)
+        self._wait_until_matched(
+            lambda: [(f"{p.topic_name} has {p.get_subscription_count()}/{n} readers", who)
+                     for p, n, who in pubs if short(p, n, who)])
 
     def wait_for_writers(self, subs: list[tuple[Any, str]]) -> None:
         """Block (logging what is missing) until each subscription has matched a publisher: a reliable
         volatile writer sends nothing to a reader it has not matched yet, so a controller that answers the
         first state before it has matched us would lose that answer (seen once start-up got fast)."""
+        self._wait_until_matched(lambda: [(f"{s.topic_name} has no publisher", who) for s, who in subs
+                                          if s.get_publisher_count() < 1])
+
+    def follow_recorder_ack(self):
+        """Subscribe to the recorder's acknowledgements (a recorded lockstep run): ``self.ack_k`` becomes the
+        last step the recorder has completely recorded (every per-step topic, ours included)."""
+        from std_msgs.msg import Header
+
+        return self.loop.add(self.topic("recorder_ack"), Header, self._on_recorder_ack, step_qos())
+
+    def _on_recorder_ack(self, msg) -> None:
+        if self.run_id_b and self.own_frame(msg.frame_id, self.topic("recorder_ack")):
+            self.ack_k = max(self.ack_k, self.k_of(schema.stamp_to_ns(msg.stamp)))
+
+    def wait_recorder_ack(self, k: int, timeout_s: float) -> bool:
+        """Serve the executor until the recorder acknowledged step ``k`` (at most ``timeout_s``)."""
+        deadline = time.monotonic() + timeout_s
+        while self.ack_k < k and time.monotonic() < deadline:
+            self.check_signal()
+            self.loop.spin_once(0.01)
+        return self.ack_k >= k
+
+    def _wait_until_matched(self, missing_of: Callable[[], list[tuple[str, str]]]) -> None:
+        """Serve the executor until ``missing_of()`` (``(what, who)`` pairs) is empty, logging and
+        diagnosing what is missing every 2 s; signals and a twin node end the wait."""
         last_log = -1e9
         while True:
-            missing = [(s, who) for s, who in subs if s.get_publisher_count() < 1]
+            missing = missing_of()
             if not missing:
                 return
             self.check_signal()
             self.check_graph()
             now = time.monotonic()
             if now - last_log > 2.0:
-                text = "; ".join(f"{s.topic_name} has no publisher (waiting for {who})" for s, who in missing)
-                self.log.info(f"waiting: {text}")
-                self.diagnostics(1, f"waiting for {', '.join(who for _s, who in missing)}", force=True)
+                self.log.info("waiting: " + "; ".join(f"{what} (waiting for {who})" for what, who in missing))
+                self.diagnostics(1, f"waiting for {', '.join(who for _w, who in missing)}", force=True)
                 last_log = now
             self.loop.spin_once(0.02)
 

@@ -47,16 +47,10 @@ class ResponderNode(WtNode):
         self.speed_bounds = bounds.speed_bounds(self.config, self.config.simulation.duration)
         self.ack_k = -1
         if self.record and self.mode == "lockstep":       # the recorder's acknowledgements: see _final_delivery
-            from std_msgs.msg import Header
-
-            self._ack_sub = self.loop.add(self.topic("recorder_ack"), Header, self._on_ack, step_qos())
+            self._ack_sub = self.follow_recorder_ack()
         self.setup()
         if self.run_id_b:
             self.on_run_id()
-
-    def _on_ack(self, msg) -> None:
-        if self.run_id_b and self.own_frame(msg.frame_id, self.topic("recorder_ack")):
-            self.ack_k = max(self.ack_k, self.k_of(schema.stamp_to_ns(msg.stamp)))
 
     def _final_delivery(self) -> dict:
         """After a completed lockstep run (:attr:`WtNode.delivered`): the drivetrain holds our last output
@@ -80,11 +74,7 @@ class ResponderNode(WtNode):
         consumer = self.wait_sim_time(t_end, RELEASE_LINGER_S)
         recorder = False
         if self.record:
-            deadline = max(deadline, time.monotonic() + self.timeout)
-            while self.ack_k < self.n_steps and time.monotonic() < deadline:
-                self.check_signal()
-                self.loop.spin_once(0.01)
-            recorder = self.ack_k >= self.n_steps
+            recorder = self.wait_recorder_ack(self.n_steps, max(deadline - time.monotonic(), self.timeout))
         out = {}
         for key, _c, n in self.outputs():
             who = ({self.CONSUMER} if n and consumer else set()) | ({"recorder_node"} if recorder else set())

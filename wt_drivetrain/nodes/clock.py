@@ -40,9 +40,7 @@ class ClockNode(WtNode):
         if self.mode == "lockstep":
             self.loop.add(self.topic("joint_states"), JointState, self._on_state, step_qos())
             if self.record:                 # the recorder's acknowledgements (see _wait_recorder)
-                from std_msgs.msg import Header
-
-                self.loop.add(self.topic("recorder_ack"), Header, self._on_ack, step_qos())
+                self.follow_recorder_ack()
         else:       # start pacing once the drivetrain has its first torques (it publishes joint_states)
             self.loop.add(self.topic("joint_states"), JointState, self._on_first, latest_qos())
         self.started = False
@@ -95,19 +93,11 @@ class ClockNode(WtNode):
         self.diagnostics(0, "run complete", force=True)
         return EXIT_OK
 
-    def _on_ack(self, msg) -> None:
-        if self.run_id_b and self.own_frame(msg.frame_id, self.topic("recorder_ack")):
-            self.ack_k = max(self.ack_k, self.k_of(schema.stamp_to_ns(msg.stamp)))
-
     def _wait_recorder(self) -> None:
         """A recorded lockstep run: stay (serving the executor) until the recorder acknowledged the last step,
         at most ``timeout``: its acknowledgement counts /clock, and a loaded recorder may need a
         retransmission of ticks it lost, which only this process can send (as the responders do)."""
-        deadline = time.monotonic() + self.timeout
-        while self.ack_k < self.final_k and time.monotonic() < deadline:
-            self.check_signal()
-            self.loop.spin_once(0.01)
-        if self.ack_k >= self.final_k:
+        if self.wait_recorder_ack(self.final_k, self.timeout):
             self.delivered = {"/clock": frozenset({"recorder_node"})}
 
     def _on_first(self, msg) -> None:

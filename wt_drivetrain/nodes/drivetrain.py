@@ -64,7 +64,6 @@ class DrivetrainNode(WtNode):
         from geometry_msgs.msg import WrenchStamped
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import JointState
-        from std_msgs.msg import Header
 
         if not self.run_id:             # ros2 run: this node names the run; the others adopt it
             import uuid
@@ -133,7 +132,7 @@ class DrivetrainNode(WtNode):
                       raw=True)
         self.ack_k = 0
         if self.record and self.mode == "lockstep":
-            self.loop.add(self.topic("recorder_ack"), Header, self._on_ack, step_qos())
+            self.follow_recorder_ack()
         self.tick_k = -1
         if self.mode == "realtime":
             self.loop.add("/clock", Clock, self._on_clock, latest_qos())
@@ -170,11 +169,6 @@ class DrivetrainNode(WtNode):
                 self.torques[which][k] = tq
         elif k >= self.latest[which][0]:
             self.latest[which] = (k, tq)
-
-    def _on_ack(self, msg) -> None:
-        if not self.own_frame(msg.frame_id, self.topic("recorder_ack")):
-            return
-        self.ack_k = max(self.ack_k, self.k_of(schema.stamp_to_ns(msg.stamp)))
 
     def _on_clock(self, msg) -> None:
         self.tick_k = max(self.tick_k, self.k_of(schema.stamp_to_ns(msg.clock)))
