@@ -5,6 +5,7 @@ runs (and other users on the subnet) never cross-talk: use ``ros_env``.
 """
 from __future__ import annotations
 
+import atexit
 import itertools
 import os
 import sys
@@ -45,6 +46,21 @@ def next_domain_id() -> int:
             _leases.pop(0)[1].close()
         return dom
     raise RuntimeError(f"no free ROS domain among 20..101 (leases in {_LEASE_DIR})")
+
+
+def load_factor() -> float:
+    """How much slower than idle a process runs now: the 1-minute load beyond the core count (a node that
+    gets half a core answers in twice the time), at least 1. Tests stretch latency limits by it; the idle
+    figures are benchmarks."""
+    return max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1))
+
+
+def _release_leases() -> None:
+    while _leases:
+        _leases.pop(0)[1].close()
+
+
+atexit.register(_release_leases)
 
 
 @pytest.fixture

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from test.conftest import PAPER_YAML, next_domain_id
+from test.conftest import PAPER_YAML, load_factor, next_domain_id
 
 pytest.importorskip("rclpy")
 
@@ -81,7 +81,7 @@ class Probe:
 def answer_limit_s(base: float = 1.0) -> float:
     """The issue's 1 s for a parameter answer, stretched by the machine's load beyond its cores (a node that
     gets half a core answers in twice the time; the idle figure is measured in bench/bench_params.py)."""
-    return base * max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1))
+    return base * load_factor()
 
 
 def _answers_within(probe: Probe, c, limit: float | None = None) -> dict:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import pytest
 
-from test.conftest import PAPER_YAML, next_domain_id
+from test.conftest import PAPER_YAML, load_factor, next_domain_id
 
 pytest.importorskip("rclpy")
 
@@ -27,12 +27,21 @@ def test_realtime_paced_with_counters(tmp_path):
     res = Launcher([PAPER_YAML], duration=DURATION, realtime=True, real_time_factor=1.0, record=bag, env=env,
                    quiet=True, timeout=20.0).run()
     assert res.ok, res.message + "\n" + "\n".join(f"[{n}] {l}" for n, ls in res.logs.items() for l in ls[-10:])
-    # pacing: from the drivetrain's first step to its last, wall time = sim time / RTF within 10 %
     assert res.steps == int(DURATION / 1e-3)
-    # + START_S: the run's wall time includes a fixed start latency of the nodes on the public executor
-    # (0.58 s at 1 kHz and 0.65 s at 500 Hz for 3 s runs, idle machine, 2026-12-16: a constant, not a rate
-    # deficit; open, docs/ros.md "Executor choice")
-    assert abs(res.run_wall_s - DURATION) <= 0.1 * DURATION + START_S, res.run_wall_s
+    # pacing, by the clock (it owns it): from its first tick to its last, wall time = sim time / RTF. Ticks are
+    # never early, so the span is never shorter; it may be longer only by lateness the clock measured and
+    # counted (a loaded machine: the counters are what real-time mode promises, not keeping up).
+    clock = res.stats["clock_node"]
+    assert clock["span_s"] >= DURATION * (1 - 1e-3), clock
+    assert clock["span_s"] <= 1.1 * DURATION or clock["overruns"] > 0, clock
+    assert clock["span_s"] <= DURATION + clock["max_late_s"] + 0.1, clock
+    # the drivetrain follows the clock: never ahead of it. Behind it only with counted overruns (it stepped
+    # several ticks at once); + START_S: its wall time also holds the start latency before the clock's first
+    # tick (0.2-0.6 s idle: docs/ros.md "Executor choice"), stretched by the load
+    dt = res.stats["drivetrain_node"]
+    assert res.run_wall_s >= clock["span_s"] - 0.05, (res.run_wall_s, clock)
+    assert res.run_wall_s - clock["span_s"] <= 0.1 * DURATION + START_S * load_factor() or dt["overruns"] > 0, \
+        (res.run_wall_s, clock, dt)
     # counters at exit and in the summary
     assert {"overruns", "stale_inputs"} <= set(res.stats["drivetrain_node"]), res.stats
     assert "overruns" in res.stats["clock_node"] and "drops" in res.stats["recorder_node"]

@@ -122,6 +122,7 @@ class ClockNode(WtNode):
         self.log.info(f"real time: tick every {period * 1e3:.3f} ms wall (x{self.rtf:g})")
         t0 = time.monotonic()
         j = 1
+        late = 0.0
         while j * self.every <= self.final_k:
             self.check_signal()
             due = t0 + j * period
@@ -129,12 +130,18 @@ class ClockNode(WtNode):
             if now < due:
                 self.loop.spin_once(min(due - now, 0.05))
                 continue
+            late = max(late, now - due)
             if now - due > period:
                 self.stats["overruns"] += 1
             self._tick(min(j * self.every, self.final_k))
             j += 1
             self.diagnostics(1 if self.stats["overruns"] else 0, "pacing")
-        self.log.info(f"real time: {self.stats['ticks']} ticks, {self.stats['overruns']} overruns")
+        # wall time from the first tick to the last (never less than sim time / RTF: ticks are never early)
+        # and the worst lateness of a tick, both in STATS for the launcher and the tests
+        self.stats["span_s"] = round(time.monotonic() - t0, 4)
+        self.stats["max_late_s"] = round(late, 4)
+        self.log.info(f"real time: {self.stats['ticks']} ticks in {self.stats['span_s']:.3f} s wall, "
+                      f"{self.stats['overruns']} overruns (worst {late * 1e3:.1f} ms late)")
 
 
 def main(argv=None) -> int:
