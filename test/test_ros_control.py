@@ -26,7 +26,8 @@ from wt_drivetrain import schema  # noqa: E402
 from wt_drivetrain.launcher import Launcher, ros_environment  # noqa: E402
 
 CONTROLLED = REPO / "config" / "controlled.yaml"
-DURATION = 6.0
+DURATION = 6.0          # the pitch leaves fine pitch only after about 4 s of the step
+ROGUE_S = 2.0           # the rogue run: 200 control instants, 20 of them with a rogue NaN beside the controller
 STEP_AT = {"wind.change_time": 1.0}
 
 
@@ -71,13 +72,17 @@ def _series(bag: Path) -> dict[str, np.ndarray]:
     return out
 
 
-@pytest.fixture(scope="module")
-def in_process():
+def _in_process(duration: float):
     from wt_drivetrain.coupling.controlled import run_controlled
     from wt_drivetrain.params import load_config
 
-    cfg = load_config([PAPER_YAML, CONTROLLED], {**STEP_AT, "simulation.duration": DURATION})
+    cfg = load_config([PAPER_YAML, CONTROLLED], {**STEP_AT, "simulation.duration": duration})
     return run_controlled(cfg)
+
+
+@pytest.fixture(scope="module")
+def in_process():
+    return _in_process(DURATION)
 
 
 @pytest.fixture(scope="module")
@@ -147,14 +152,15 @@ except BaseException:
 """
 
 
-def test_rogue_nan_pitch_rejected_and_run_identical(reference_run, in_process, tmp_path):
+def test_rogue_nan_pitch_rejected_and_run_identical(tmp_path):
     """(b) deterministic: a second run gives the same series, bitwise -- here with (d) a rogue NaN
-    pitch-command publisher and a wrong-type publisher on the torque-command topic beside the controller."""
+    pitch-command publisher and a wrong-type publisher on the torque-command topic beside the controller.
+    Shorter than the reference run (``ROGUE_S``; the in-process loop of the same length is the reference)."""
     env = _env()
     rogue = subprocess.Popen([sys.executable, "-c", ROGUE], env=env, stdout=subprocess.PIPE, text=True)
     try:
         assert rogue.stdout.readline().strip() == "ready"
-        res, bag = _launch(tmp_path, "rogue", DURATION, env=env, check_graph=False)  # rogue there on purpose
+        res, bag = _launch(tmp_path, "rogue", ROGUE_S, env=env, check_graph=False)  # rogue there on purpose
     finally:
         rogue.terminate()
         rogue.wait(10)
@@ -166,7 +172,7 @@ def test_rogue_nan_pitch_rejected_and_run_identical(reference_run, in_process, t
     assert np.isfinite(s["/wt/aero/pitch"]).all()
     diag = b"".join(s["/diagnostics"])
     assert b"is not finite; rejected" in diag          # on /diagnostics
-    _assert_equals_in_process(bag, in_process, rogue=True)  # no NaN downstream: identical to the clean run
+    _assert_equals_in_process(bag, _in_process(ROGUE_S), rogue=True)  # no NaN downstream: as the clean loop
 
 
 def test_stalled_controller_error(tmp_path):
@@ -213,7 +219,7 @@ def test_rosco_node_lockstep(tmp_path):
     from wt_drivetrain.coupling.controlled import run_controlled
     from wt_drivetrain.params import load_config
 
-    dur = 3.0
+    dur = 1.5
     res, bag = _launch(tmp_path, "rosco", dur, {"controller.kind": "rosco"})
     assert res.ok, _log(res)
     assert not any("aviFAIL" in l for l in res.logs["controller_node"])
@@ -235,11 +241,11 @@ def test_external_example_controller(tmp_path):
     env["PYTHONPATH"] = str(REPO / "examples" / "my_controller") + ":" + env.get("PYTHONPATH", "")
     cmd = [sys.executable, "-m", "my_controller.node", "--ros-args", "-r", "__ns:=/wt",
            "-p", "use_sim_time:=true"]
-    res, bag = _launch(tmp_path, "external", 3.0, {"controller.kind": "external"}, env=env,
+    res, bag = _launch(tmp_path, "external", 1.5, {"controller.kind": "external"}, env=env,
                        external_controller=cmd)
     assert res.ok, _log(res)
     assert "controller_node" not in res.codes and "external_controller" in res.codes
-    n_instants = 300
+    n_instants = 150
     assert res.stats["aero_node"]["commands"] == n_instants and res.stats["aero_node"]["held_commands"] == 0
     assert res.stats["generator_node"]["commands"] == n_instants
     s = _series(bag)

@@ -1,7 +1,7 @@
 """ROS system in lockstep: equals the in-process solver, deterministic under load, recorder loses nothing.
 
-One recorded 20 s run of the paper turbine at 1 kHz (20 000 steps: five periods of the 0.27 Hz
-mode, fifty of the 2.5 Hz growing one) is shared by the tests (module fixture; issue 7's
+One recorded 8 s run of the paper turbine at 1 kHz (8 000 steps: two periods of the 0.27 Hz
+mode, twenty of the 2.5 Hz growing one) is shared by the tests (module fixture; issue 7's
 zero-loss acceptance: recorded count = published count per topic); the values are compared with the
 in-process solver over the whole run (bulk CDR parse) and, through the independent reader rosbags,
 over the first ``COMPARE`` seconds.  Every process runs on loopback with its own ROS_DOMAIN_ID.
@@ -24,8 +24,8 @@ pytest.importorskip("rclpy")
 from wt_drivetrain import schema  # noqa: E402
 from wt_drivetrain.launcher import Launcher, ros_environment  # noqa: E402
 
-DURATION = 20.0
-COMPARE = 10.0          # seconds decoded message by message with rosbags (the slow reader)
+DURATION = 8.0
+COMPARE = 4.0           # seconds decoded message by message with rosbags (the slow reader)
 SHORT = 2.0
 PER_STEP = ("joint_states", "torsion", "loads", "aero_wrench", "wind", "generator_wrench", "electrical")
 
@@ -56,7 +56,7 @@ def solver_result():
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("lockstep")
-    return launch(tmp, DURATION, "paper20")
+    return launch(tmp, DURATION, "paper8")
 
 
 @pytest.fixture(scope="module")

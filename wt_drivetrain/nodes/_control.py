@@ -193,13 +193,16 @@ class CommandInput:
             self.need = j + 1
             return self.value
         if j not in self.store:
-            deadline = time.monotonic() + self.timeout
+            # the controller's first answer also holds its own start-up (imports, type support, first
+            # callback: seconds on a loaded machine), so it gets the node's peer timeout if that is longer
+            wait = self.timeout if self.received else max(self.timeout, float(getattr(node, "timeout", 0.0)))
+            deadline = time.monotonic() + wait
             while j not in self.store:
                 node.check_signal()
                 node.loop.spin_once(0.02)
                 if time.monotonic() > deadline and j not in self.store:
                     text = (f"controller: no {self.topic} command stamped {j * node.dt:.3f} s "
-                            f"within {self.timeout:g} s")
+                            f"within {wait:g} s")
                     if self.on_timeout == "error":
                         raise Stop(1, text + " (controller.on_timeout: error)")
                     self._note("held_commands", text + f"; holding the last command {self.value:g} {self.unit} "
