@@ -271,3 +271,29 @@ def test_short_run_summary_is_the_whole_series_summary_bit_for_bit():
     got, ref = _streamed_and_whole(cfg, 12.0, 1.0)
     assert got.pop("spectral_method") == "whole run: one FFT per series"
     assert got == ref
+
+
+def test_windowed_prominences_equal_scipy_find_peaks():
+    """analysis.peak_prominences_windowed (numpy, no scipy.signal import) = scipy.signal.find_peaks with
+    prominence=0 and a window: same peaks (flat tops at their middle) and prominences, on random noise,
+    random walks and integer series full of plateaus, for several windows."""
+    import warnings
+
+    from scipy import signal
+
+    from wt_drivetrain.analysis import peak_prominences_windowed
+
+    rng = np.random.default_rng(7)
+    checked = 0
+    for trial in range(600):
+        n = int(rng.integers(1, 300))
+        x = (rng.normal(size=n), rng.integers(0, 4, size=n).astype(float), np.cumsum(rng.normal(size=n)))[trial % 3]
+        wlen = int(rng.choice([3, 5, 21, 51]))
+        got_i, got_p = peak_prominences_windowed(x, wlen)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            want_i, props = signal.find_peaks(x, prominence=0.0, wlen=wlen)
+        assert np.array_equal(got_i, want_i), (x, wlen)
+        assert np.array_equal(got_p, props["prominences"]), (x, wlen)
+        checked += len(want_i)
+    assert checked > 5000

@@ -425,17 +425,55 @@ def transfer_peaks_many(x: np.ndarray, ys: Mapping[str, np.ndarray], fs: float, 
                               min_coherence)
 
 
+def peak_prominences_windowed(x: np.ndarray, wlen: int = 21) -> tuple[np.ndarray, np.ndarray]:
+    """Local maxima of ``x`` and their topographic prominences within a window of ``wlen`` samples:
+    what ``scipy.signal.find_peaks(x, prominence=0.0, wlen=wlen)`` returns as ``(peaks,
+    props["prominences"])`` (a flat top counts once, at its middle sample; the bases are the lowest
+    samples on each side before a higher one or the window's edge; prominence = peak minus the higher
+    base).  Vectorised numpy, equal to scipy's (test/test_analysis.py); written here because importing
+    ``scipy.signal`` costs a process 2.3 s (it imports ``scipy.stats``), a third of the time ``analyze``
+    may take for a 600 s run (issue 13), for this one call."""
+    x = np.asarray(x, float)
+    n = len(x)
+    if n < 3:
+        return np.empty(0, np.int64), np.empty(0)
+    # runs of equal samples: a run higher than both neighbouring runs (not touching either end) is a peak
+    new = np.empty(n, dtype=bool)
+    new[0] = True
+    new[1:] = x[1:] != x[:-1]
+    start = np.flatnonzero(new)
+    end = np.append(start[1:], n) - 1
+    v = x[start]
+    r = np.flatnonzero((v[1:-1] > v[:-2]) & (v[1:-1] > v[2:])) + 1
+    peaks = (start[r] + end[r]) // 2
+    if not len(peaks):
+        return peaks.astype(np.int64), np.empty(0)
+    half = max(int(wlen), 1) // 2 if wlen is not None else n
+    d = np.arange(1, half + 1)
+    xp = x[peaks][:, None]
+
+    def base(idx):                  # lowest sample walked from the peak before a higher one / the window edge
+        inside = (idx >= 0) & (idx < n)
+        vals = np.where(inside, x[np.clip(idx, 0, n - 1)], np.inf)      # outside the array: stop there
+        higher = vals > xp
+        stop = np.where(higher.any(axis=1), higher.argmax(axis=1), vals.shape[1])
+        walked = np.arange(vals.shape[1])[None, :] < stop[:, None]
+        return np.minimum(xp[:, 0], np.where(walked, vals, np.inf).min(axis=1, initial=np.inf))
+
+    left = base(peaks[:, None] - d[None, :])
+    right = base(peaks[:, None] + d[None, :])
+    return peaks.astype(np.int64), x[peaks] - np.maximum(left, right)
+
+
 def _transfer_peaks_of(f, pxx, pxy, pyy, fmin, fmax, n, min_prominence, min_coherence) -> dict[str, list[Peak]]:
     """The peaks of :func:`transfer_peaks_many` from the averaged (cross) spectra of the Welch segments."""
-    from scipy import signal as _signal
-
     result = {}
     for name in pxy:
         coh = np.abs(pxy[name]) ** 2 / pxx / pyy[name]
         H = np.abs(pxy[name] / np.where(pxx > 0, pxx, np.inf))
-        idx, props = _signal.find_peaks(np.log(np.maximum(H, 1e-300)), prominence=0.0, wlen=21)
+        idx, prominences = peak_prominences_windowed(np.log(np.maximum(H, 1e-300)), wlen=21)
         out = []
-        for i, pr in zip(idx, props["prominences"]):
+        for i, pr in zip(idx, prominences):
             r = float(np.exp(pr))
             if fmin <= f[i] <= fmax and coh[i] >= min_coherence and r >= min_prominence:
                 out.append(Peak(float(f[i]), float(H[i]), "", r))
