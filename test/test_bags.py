@@ -348,3 +348,97 @@ def test_rejected_and_foreign_rows_never_reach_the_analysis(tmp_path):
     np.testing.assert_array_equal(run.generator_torque, -1000.0 - np.arange(100))
     s = summarize(run)
     assert s["generator_torque"]["mean"] == -1000.0 - 49.5
+
+
+def _runs_equal(a, b) -> None:
+    for f in a.__dataclass_fields__:
+        x, y = getattr(a, f), getattr(b, f)
+        if f in ("report", "metadata"):
+            continue
+        if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+            assert np.array_equal(x, y), f
+        else:
+            assert x == y, f
+
+
+def test_one_pass_reader_equals_the_whole_file_reader(tmp_path, monkeypatch):
+    """analysis.stream_run (one pass, flat memory; what `analyze` reads) gives the rows, flags and losses
+    of load_run, block by block, on a complete, a truncated and a damaged bag, with many small batches so
+    that steps are joined across batch boundaries; analyze_bag's summary equals the whole-file one; a bag
+    whose first generator message is another run's goes the whole-file way (same result)."""
+    import json
+
+    from wt_drivetrain.analysis import (_NotStreamable, _concat_runs, analyze_bag, load_run, stream_run,
+                                        summarize_streamed)
+    from wt_drivetrain.coupling.solver import McapSink
+
+    monkeypatch.setattr(bags, "BATCH_BYTES", 50_000)
+    p = tmp_path / "run.mcap"
+    _sim(3.0).run(sink=McapSink(p), keep=False)
+    data = p.read_bytes()
+    cis = _chunk_indexes(p)
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[:cis[len(cis) // 2].chunk_start_offset + cis[len(cis) // 2].chunk_length // 2])
+    bad = bytearray(data)
+    bad[cis[3].chunk_start_offset + cis[3].chunk_length - 1000] ^= 0x40
+    badp = tmp_path / "bad.mcap"
+    badp.write_bytes(bytes(bad))
+    for path in (p, cut, badp):
+        whole = load_run(path, lean=True)
+        rep = bags.ReadReport(path)
+        blocks = list(stream_run(path, lean=True, block_rows=700, report=rep))
+        assert len(blocks) > 2 and all(len(b.t) == 700 for b in blocks[:-1])
+        _runs_equal(_concat_runs(blocks), whole)
+        assert rep.flagged == whole.report.flagged and rep.messages == whole.report.messages
+        assert [c.offset for c in rep.lost] == [c.offset for c in whole.report.lost]
+        assert rep.complete == whole.report.complete
+        got, rep2 = analyze_bag(path)
+        assert json.dumps(got, sort_keys=True, default=str) == \
+            json.dumps(summarize_streamed(whole, None), sort_keys=True, default=str)
+    # another run's message first on a topic, NaN rows: the whole-file reader's result
+    mixed = tmp_path / "mixed.mcap"
+    js, gw = schema.topic_name("joint_states"), schema.topic_name("generator_wrench")
+    with bags.BagWriter(mixed) as w:
+        w.write(gw, schema.WRENCH_STAMPED, schema.wrench_stamped(0, 5e8, 0.0, "run-b"), 0)
+        for k in range(300):
+            t = k * 1_000_000
+            d = schema.joint_state(t, ["hub", "generator"], [0.01 * k, 0.02 * k], [1.0, 2.0], [0.0, 0.0])
+            d["header"]["frame_id"] = "run-a"
+            w.write(js, schema.JOINT_STATE, d, t)
+            w.write(gw, schema.WRENCH_STAMPED,
+                    schema.wrench_stamped(t, float("nan") if k % 10 == 5 else -1000.0 - k, 0.0, "run-a"), t)
+    with pytest.raises(_NotStreamable):
+        list(stream_run(mixed))
+    got, rep = analyze_bag(mixed)
+    whole = load_run(mixed, lean=True)
+    assert rep.flagged == whole.report.flagged and rep.flagged[gw]["non_finite"] == 30
+    assert json.dumps(got, sort_keys=True, default=str) == \
+        json.dumps(summarize_streamed(whole, None), sort_keys=True, default=str)
+
+
+def test_one_pass_reader_counts_gaps_duplicates_and_nan_as_the_whole_file_reader(tmp_path, monkeypatch):
+    """Steps one topic lacks (unmatched), second messages for a stamp (duplicate) and NaN rows, spread
+    over many batches: stream_run leaves out and counts exactly what load_run does."""
+    from wt_drivetrain.analysis import _concat_runs, load_run, stream_run
+
+    monkeypatch.setattr(bags, "BATCH_BYTES", 20_000)
+    p = tmp_path / "gaps.mcap"
+    js, gw = schema.topic_name("joint_states"), schema.topic_name("generator_wrench")
+    with bags.BagWriter(p, chunk_size=4096) as w:
+        for k in range(3000):
+            t = k * 1_000_000
+            d = schema.joint_state(t, ["hub", "generator"], [0.01 * k, 0.02 * k], [1.0, 2.0 + k], [0.0, 0.0])
+            d["header"]["frame_id"] = "run-a"
+            w.write(js, schema.JOINT_STATE, d, t)
+            if k % 97 != 7:
+                tq = float("nan") if k % 10 == 5 else -1000.0 - k
+                for _ in range(2 if k % 113 == 0 else 1):
+                    w.write(gw, schema.WRENCH_STAMPED, schema.wrench_stamped(t, tq, 0.0, "run-a"), t)
+    whole = load_run(p, lean=True)
+    fl = whole.report.flagged
+    assert fl[gw]["non_finite"] > 0 and fl[gw]["duplicate"] > 0 and fl[js]["unmatched"] > 0
+    rep = bags.ReadReport(p)
+    blocks = list(stream_run(p, lean=True, block_rows=333, report=rep))
+    assert len(blocks) > 5
+    _runs_equal(_concat_runs(blocks), whole)
+    assert rep.flagged == fl

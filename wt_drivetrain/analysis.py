@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Iterable, Iterator, Mapping
 
 import numpy as np
 
@@ -80,6 +80,21 @@ LEAN_FIELDS = {k: (["position", "velocity"] if k == "joint_states" else v)
                for k, v in RUN_FIELDS.items() if k != "torsion"}
 
 
+def _bag_topics(path: Path, lean: bool):
+    """(info, joint-state topic, field spec, {topic: key}) of a bag with our topics (BagError for a
+    non-MCAP / empty file, AnalysisError without joint states)."""
+    inf = bags.info(path)
+    topics = inf.topics
+    js_topic = _find_topic(topics, schema.TOPIC_BY_KEY["joint_states"].name)
+    if js_topic is None:
+        raise AnalysisError(
+            f"{path}: no drivetrain joint-state topic (*/{schema.TOPIC_BY_KEY['joint_states'].name}); "
+            f"topics in the bag: {', '.join(sorted(topics)) or 'none'}")
+    spec = LEAN_FIELDS if lean else RUN_FIELDS
+    wanted = {key: _find_topic(topics, schema.TOPIC_BY_KEY[key].name) for key in spec}
+    return inf, js_topic, spec, {v: k for k, v in wanted.items() if v is not None}
+
+
 def load_run(path: str | Path, lean: bool = False) -> RunData:
     """Read an MCAP (complete, truncated or with damaged chunks) with our topics into a :class:`RunData`.
 
@@ -94,16 +109,7 @@ def load_run(path: str | Path, lean: bool = False) -> RunData:
     net torque), for long runs.
     """
     path = Path(path)
-    inf = bags.info(path)  # raises BagError for non-MCAP / empty
-    topics = inf.topics
-    js_topic = _find_topic(topics, schema.TOPIC_BY_KEY["joint_states"].name)
-    if js_topic is None:
-        raise AnalysisError(
-            f"{path}: no drivetrain joint-state topic (*/{schema.TOPIC_BY_KEY['joint_states'].name}); "
-            f"topics in the bag: {', '.join(sorted(topics)) or 'none'}")
-    spec = LEAN_FIELDS if lean else RUN_FIELDS
-    wanted = {key: _find_topic(topics, schema.TOPIC_BY_KEY[key].name) for key in spec}
-    by_topic = {v: k for k, v in wanted.items() if v is not None}
+    inf, js_topic, spec, by_topic = _bag_topics(path, lean)
     report = bags.ReadReport(path)
     report.complete = inf.report.complete
     data = bags.read_topics(path, {t: spec[k] for t, k in by_topic.items()}, report)
@@ -182,6 +188,203 @@ def load_run(path: str | Path, lean: bool = False) -> RunData:
         run.electrical_names = tuple(got["electrical"].example.name)
         run.electrical = pick("electrical", "position")
     return run
+
+
+class _NotStreamable(Exception):
+    """A bag :func:`stream_run` cannot join in one pass (a topic's stamps go backwards, or a topic's
+    first message is of another run than the joint states'): read it whole (:func:`load_run`)."""
+
+
+def stream_run(path: str | Path, lean: bool = True, block_rows: int = 10_000,
+               report: bags.ReadReport | None = None) -> Iterator[RunData]:
+    """:func:`load_run` in one pass with flat memory: the same rows (same steps, same values, the same
+    ``report`` counts at the end) as consecutive :class:`RunData` blocks of ``block_rows`` rows (the last
+    shorter).  Steps are joined across topics a batch of chunks at a time: a step is emitted once every
+    topic has read past it (our bags hold each topic in stamp order); one that some topic lacks is left out
+    and counted ``unmatched``, as :func:`load_run` does.  Raises :class:`_NotStreamable` (possibly after
+    some blocks) if the bag needs the whole-file path: then use :func:`load_run` (:func:`analyze_bag` does)."""
+    path = Path(path)
+    inf, js_topic, spec, by_topic = _bag_topics(path, lean)
+    topics = inf.topics
+    if report is None:
+        report = bags.ReadReport(path)
+    report.complete = inf.report.complete
+    expected = {t for t in by_topic if topics[t][1] > 0}       # topics with messages (summary / scan)
+    tds: dict[str, bags.TopicData] = {}
+    buf: dict[str, list] = {}             # topic -> [stamps, {field: values}] not yet joined
+    last: dict[str, int] = {}             # topic -> newest stamp read (cleaned rows)
+    started = False
+    pending: list[RunData] = []
+    pending_rows = 0
+    emitted = 0
+
+    def check_frames() -> None:
+        frame = getattr(getattr(tds[js_topic].example, "header", None), "frame_id", None)
+        for t, td in tds.items():
+            f = getattr(getattr(td.example, "header", None), "frame_id", frame)
+            if frame is not None and f != frame:
+                raise _NotStreamable(f"{t}: first message of another run")
+
+    def clean(topic, st, vals):
+        ok = np.ones(len(st), dtype=bool)
+        for v in vals.values():
+            ok &= np.all(np.isfinite(v.reshape(len(ok), -1)), axis=1)
+        report.flag(topic, "non_finite", int((~ok).sum()))
+        if not ok.all():
+            st, vals = st[ok], {f: v[ok] for f, v in vals.items()}
+        if not len(st):
+            return st, vals
+        prev = last.get(topic)
+        d = np.diff(st)
+        if (d < 0).any() or (prev is not None and st[0] < prev):
+            raise _NotStreamable(f"{topic}: stamps out of order")
+        keep = np.ones(len(st), dtype=bool)
+        keep[1:] = d != 0
+        if prev is not None:
+            keep[0] = st[0] != prev
+        report.flag(topic, "duplicate", int((~keep).sum()))
+        if not keep.all():
+            st, vals = st[keep], {f: v[keep] for f, v in vals.items()}
+        if len(st):
+            last[topic] = int(st[-1])
+        return st, vals
+
+    def join(upto: int) -> RunData | None:
+        """Rows of the steps <= ``upto`` that every topic has; the rest <= ``upto`` counted unmatched."""
+        cut = {t: int(np.searchsorted(b[0], upto, side="right")) for t, b in buf.items()}
+        common = buf[js_topic][0][:cut[js_topic]]
+        for t, b in buf.items():
+            if t != js_topic:
+                common = np.intersect1d(common, b[0][:cut[t]], assume_unique=True)
+        cols = {}
+        for t, b in buf.items():
+            st = b[0][:cut[t]]
+            report.flag(t, "unmatched", len(st) - len(common))
+            if len(st) == len(common):
+                cols[t] = {f: v[:cut[t]] for f, v in b[1].items()}
+            else:
+                ix = np.searchsorted(st, common)
+                cols[t] = {f: v[:cut[t]][ix] for f, v in b[1].items()}
+            b[0] = b[0][cut[t]:]
+            b[1] = {f: v[cut[t]:] for f, v in b[1].items()}
+        if not len(common):
+            return None
+        js = tds[js_topic]
+        run = RunData(t=common * 1e-9, dof=tuple(js.example.name), angle=cols[js_topic]["position"],
+                      speed=cols[js_topic]["velocity"],
+                      net_torque=None if lean else cols[js_topic]["effort"], report=None)
+        key_of = {t: by_topic[t] for t in buf}
+        for t, c in cols.items():
+            k = key_of[t]
+            if k == "torsion":
+                run.torsion = c["position"]
+            elif k == "loads":
+                run.load_names = tuple(tds[t].example.name)
+                run.loads = c["effort"]
+            elif k == "aero_wrench":
+                run.aero_torque, run.thrust = c["wrench.torque.x"], c["wrench.force.x"]
+            elif k == "generator_wrench":
+                run.generator_torque = c["wrench.torque.x"]
+            elif k == "wind":
+                run.wind = c["vector.x"]
+            elif k == "electrical":
+                run.electrical_names = tuple(tds[t].example.name)
+                run.electrical = c["position"]
+        return run
+
+    def blocks_of(run: RunData | None, final: bool) -> Iterator[RunData]:
+        nonlocal pending_rows
+        if run is not None:
+            pending.append(run)
+            pending_rows += len(run.t)
+        while pending_rows >= block_rows or (final and pending_rows):
+            whole = _concat_runs(pending) if len(pending) > 1 else pending[0]
+            n = min(block_rows, len(whole.t))
+            yield _slice_run(whole, 0, n)
+            pending.clear()
+            pending_rows = len(whole.t) - n
+            if pending_rows:
+                pending.append(_slice_run(whole, n, len(whole.t)))
+
+    fields = {t: spec[k] for t, k in by_topic.items()}
+    for batch in bags.iter_topics(path, fields, report, topics_out=tds):
+        for t, (st, vals) in batch.items():
+            st, vals = clean(t, st, vals)
+            b = buf.setdefault(t, [np.empty(0, np.int64), {f: np.empty((0,) + v.shape[1:]) for f, v in vals.items()}])
+            if len(st):
+                b[0] = np.concatenate([b[0], st]) if len(b[0]) else st
+                b[1] = {f: (np.concatenate([b[1][f], v]) if len(b[0]) > len(st) else v) for f, v in vals.items()}
+        if not started:
+            if not expected <= set(tds) or js_topic not in tds:
+                continue
+            check_frames()
+            started = True
+        if len(last) < len(buf):
+            continue
+        for r in blocks_of(join(min(last.values())), False):
+            emitted += len(r.t)
+            yield r
+    if not started:
+        if js_topic not in tds:
+            raise AnalysisError(f"{path}: only 0 joint-state message(s); nothing to analyse")
+        check_frames()
+    # the end: steps past the end of the shortest topic are not losses (the responders' topics end a
+    # step before the joint states'); they stay out as in load_run
+    ends = [v for t, v in last.items()]
+    tail = min(ends) if ends else -1
+    final = join(tail) if buf and js_topic in buf else None
+    if emitted + (0 if final is None else len(final.t)) + pending_rows < 2:
+        raise AnalysisError(f"{path}: fewer than 2 steps that every topic has; nothing to analyse")
+    for r in blocks_of(final, True):
+        yield r
+
+
+def _slice_run(run: RunData, a: int, b: int) -> RunData:
+    kw = {}
+    for f in run.__dataclass_fields__:
+        v = getattr(run, f)
+        kw[f] = v[a:b] if isinstance(v, np.ndarray) else v
+    return RunData(**kw)
+
+
+class _AddTo:
+    """A :class:`StreamingSummary` as a sink (``write`` = ``add``)."""
+
+    def __init__(self, summary: "StreamingSummary"):
+        self.summary = summary
+
+    def write(self, block: RunData) -> None:
+        self.summary.add(block)
+
+    def close(self) -> None:
+        pass
+
+    abort = close
+
+
+def analyze_bag(path: str | Path, config=None, n_peaks: int = 5, skip_s: float = 0.0
+                ) -> tuple[dict, bags.ReadReport]:
+    """(summary, read report) of a bag (``wt-drivetrain analyze`` without ``--report``): :func:`stream_run`
+    into a :class:`StreamingSummary` (memory flat in the run length), equal to
+    ``summarize_streamed(load_run(path, lean=True), ...)``; bags that cannot be joined in one pass are read
+    whole (:func:`load_run`)."""
+    from .coupling.solver import ThreadedSink
+
+    report = bags.ReadReport(Path(path))
+    s = StreamingSummary(config, n_peaks=n_peaks, skip_s=skip_s)
+    # the summary in a thread of its own beside the reader (numpy, zstd and the reader's kernels release
+    # the GIL); the blocks reach it in order, at most 2 queued (memory stays flat)
+    sink = ThreadedSink(_AddTo(s), depth=2, name="summary")
+    try:
+        try:
+            for blk in stream_run(path, lean=True, report=report):
+                sink.write(blk)
+        finally:
+            sink.close()
+    except _NotStreamable:
+        data = load_run(path, lean=True)
+        return summarize_streamed(data, config, n_peaks=n_peaks, skip_s=skip_s), data.report
+    return s.result(report=report), report
 
 
 # ------------------------------------------------------------------------------------------------

@@ -1193,27 +1193,27 @@ class TopicData:
     values: dict[str, np.ndarray]     # field -> (n,) or (n, len)
 
 
-def read_topics(path: str | Path, fields: dict[str, list[str]], report: ReadReport | None = None,
-                frame_id: str | None = None) -> dict[str, TopicData]:
-    """Read the ``fields`` (``{topic: ['position', 'wrench.torque.x', ...]}``) of fixed-layout topics
-    into arrays, a chunk at a time: every chunk's messages of a topic are gathered into one
-    ``(n, size)`` byte array, checked against the topic's layout (length and constant bytes) and
-    decoded by numpy.  A message that does not match is decoded by the general decoder: one of
-    another layout (other names, lengths, or a ``header.frame_id`` other than ``frame_id`` / the
-    topic's first message's) is flagged ``foreign`` in ``report`` and not returned.  Topics absent
-    from the bag are absent from the result."""
+#: bytes of records :func:`iter_topics` decodes at once (chunks merged: fewer numpy calls per message)
+BATCH_BYTES = 8 << 20
+
+
+def iter_topics(path: str | Path, fields: dict[str, list[str]], report: ReadReport | None = None,
+                frame_id: str | None = None, topics_out: dict[str, TopicData] | None = None
+                ) -> Iterator[dict[str, tuple[np.ndarray, dict[str, np.ndarray]]]]:
+    """:func:`read_topics` a batch of chunks (about 8 MB of records) at a time, in file order: yields
+    ``{topic: (stamps_ns, {field: values})}`` of the batch's accepted rows (in the chunk's order; rows the
+    general decoder accepted are merged in by stamp).  ``topics_out`` receives each topic's
+    :class:`TopicData` (layout, first message; empty arrays) when its first message is read.  Memory is
+    one batch (the caller keeps what it needs)."""
     from . import cdr
 
     path = Path(path)
     report = report if report is not None else ReadReport(path)
-    out: dict[str, TopicData] = {}
-    parts: dict[str, dict[str, list]] = {}
+    out = topics_out if topics_out is not None else {}
     with McapFile(path) as mf:
-        def cids_of():
-            return {c for c, (t, _) in mf.channels.items() if t in fields}
-
-        cids = cids_of() if mf.summary is not None else None
-        for blk in _batches(mf.blocks(report, cids)):
+        cids = {c for c, (t, _) in mf.channels.items() if t in fields} if mf.summary is not None else None
+        for blk in _batches(mf.blocks(report, cids), BATCH_BYTES):
+            batch: dict[str, tuple[np.ndarray, dict[str, np.ndarray]]] = {}
             for c in np.unique(blk.cid).tolist():
                 topic, msg_type = mf.channels.get(c, ("", ""))
                 sel = np.flatnonzero(blk.cid == c)
@@ -1230,23 +1230,24 @@ def read_topics(path: str | Path, fields: dict[str, list[str]], report: ReadRepo
                         ex["header"]["frame_id"] = frame_id
                     td = out[topic] = TopicData(topic, msg_type, cdr.Layout(msg_type, ex), first,
                                                 np.empty(0, np.int64), {})
-                    parts[topic] = {"stamps": [], **{f: [] for f in fields[topic]}}
                 lay = td.layout
-                p = parts[topic]
+                st_parts: list[np.ndarray] = []
+                v_parts: dict[str, list[np.ndarray]] = {f: [] for f in fields[topic]}
                 ex = blk.extract(sel, lay, fields[topic])
                 if ex is not None:
                     ok, st_, vals = ex
                     allok = ok.all()
-                    p["stamps"].append(st_ if allok else st_[ok])
+                    st_parts.append(st_ if allok else st_[ok])
                     for f in fields[topic]:
-                        p[f].append(vals[f] if allok else vals[f][ok])
+                        v_parts[f].append(vals[f] if allok else vals[f][ok])
                 else:
                     rows, ok = blk.rows_checked(sel, lay)
                     good = np.empty((0, lay.size), np.uint8) if rows is None else (rows if ok.all() else rows[ok])
                     if len(good):
-                        p["stamps"].append(lay.stamps_ns(good))
+                        st_parts.append(lay.stamps_ns(good))
                         for f in fields[topic]:
-                            p[f].append(lay.decode_field(good, f))
+                            v_parts[f].append(lay.decode_field(good, f))
+                general = False
                 if not ok.all():      # general decoder for the rest
                     want_frame = frame_id if frame_id is not None else _frame(cdr.to_dict(td.example))
                     for j in sel[~ok].tolist():
@@ -1262,11 +1263,43 @@ def read_topics(path: str | Path, fields: dict[str, list[str]], report: ReadRepo
                             report.flag(topic, "foreign", 1)     # another run's frame_id, or other names/lengths
                             continue
                         r = np.frombuffer(data, dtype=np.uint8).reshape(1, -1)
-                        p["stamps"].append(alt.stamps_ns(r))
+                        st_parts.append(alt.stamps_ns(r))
                         for f in fields[topic]:
-                            p[f].append(alt.decode_field(r, f))
+                            v_parts[f].append(alt.decode_field(r, f))
+                        general = True
+                if not st_parts:
+                    continue
+                if len(st_parts) == 1:
+                    batch[topic] = (st_parts[0], {f: v[0] for f, v in v_parts.items()})
+                    continue
+                st = np.concatenate(st_parts)
+                vals = {f: np.concatenate(v) for f, v in v_parts.items()}
+                if general:           # in stamp order within the batch (stable: the fast rows first)
+                    order = np.argsort(st, kind="stable")
+                    st, vals = st[order], {f: v[order] for f, v in vals.items()}
+                batch[topic] = (st, vals)
+            yield batch
+
+
+def read_topics(path: str | Path, fields: dict[str, list[str]], report: ReadReport | None = None,
+                frame_id: str | None = None) -> dict[str, TopicData]:
+    """Read the ``fields`` (``{topic: ['position', 'wrench.torque.x', ...]}``) of fixed-layout topics
+    into arrays, a chunk at a time: every chunk's messages of a topic are gathered into one
+    ``(n, size)`` byte array, checked against the topic's layout (length and constant bytes) and
+    decoded by numpy.  A message that does not match is decoded by the general decoder: one of
+    another layout (other names, lengths, or a ``header.frame_id`` other than ``frame_id`` / the
+    topic's first message's) is flagged ``foreign`` in ``report`` and not returned.  Topics absent
+    from the bag are absent from the result.  (:func:`iter_topics` gives the same rows a batch at a time.)"""
+    out: dict[str, TopicData] = {}
+    parts: dict[str, dict[str, list]] = {}
+    for batch in iter_topics(path, fields, report, frame_id, out):
+        for topic, (st, vals) in batch.items():
+            p = parts.setdefault(topic, {"stamps": [], **{f: [] for f in fields[topic]}})
+            p["stamps"].append(st)
+            for f in fields[topic]:
+                p[f].append(vals[f])
     for topic, td in out.items():       # one field at a time, its pieces freed: peak = data + one field
-        p = parts.pop(topic)
+        p = parts.pop(topic, None) or {"stamps": [], **{f: [] for f in fields[topic]}}
         st_parts = p.pop("stamps")
         td.stamps_ns = np.concatenate(st_parts) if st_parts else np.empty(0, np.int64)
         del st_parts

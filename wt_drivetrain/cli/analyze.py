@@ -26,30 +26,41 @@ def register(sub) -> argparse.ArgumentParser:
     return p
 
 
+def _config(args):
+    if args.config:
+        from ._common import config_from_args
+
+        return config_from_args(args)
+    from ..bags import read_metadata
+    from ..params import config_from_yaml_text
+
+    text = read_metadata(args.bag).get("config_yaml")
+    return config_from_yaml_text(text, f"{args.bag} (embedded config)") if text else None
+
+
 def run(args) -> int:
-    from ..analysis import load_run, summarize_streamed
     from . import UsageError
     from .simulate import fixed_mmap_threshold
 
     fixed_mmap_threshold()            # the reader's chunk arrays are freed in several threads, as simulate's
-    data = load_run(args.bag, lean=True)
-    if args.config:
-        from ._common import config_from_args
+    if args.report:                   # the figures need the whole series in memory
+        from ..analysis import load_run, summarize_streamed
 
-        config = config_from_args(args)
-    else:
-        from ..bags import read_metadata
-        from ..params import config_from_yaml_text
+        data = load_run(args.bag, lean=True)
+        config = _config(args)
+        if config is None:
+            raise UsageError("--report needs --config (the run's parameter files): this bag embeds none")
+        summary = summarize_streamed(data, config, skip_s=args.skip)     # as simulate's summary of the run
+        report = data.report
+    else:                             # one pass, memory flat in the run length: the same summary
+        from ..analysis import analyze_bag
 
-        text = read_metadata(args.bag).get("config_yaml")
-        config = config_from_yaml_text(text, f"{args.bag} (embedded config)") if text else None
-    summary = summarize_streamed(data, config, skip_s=args.skip)     # as simulate's summary of the run
+        config = _config(args)
+        summary, report = analyze_bag(args.bag, config, skip_s=args.skip)
     if args.out is not None:
         out = ensure_outdir(args.out)
         (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
         if args.report:
-            if config is None:
-                raise UsageError("--report needs --config (the run's parameter files): this bag embeds none")
             from ..report import findings, write_report
 
             summary["findings"] = findings(data, config, summary, args.skip)
@@ -57,8 +68,8 @@ def run(args) -> int:
     if args.json:
         print_json(summary)
     else:
-        if data.report is not None and (not data.report.complete or data.report.lost or data.report.flagged):
-            print(data.report.describe())
+        if report is not None and (not report.complete or report.lost or report.flagged):
+            print(report.describe())
         print(f"{args.bag}: {summary['samples']} samples, {summary['duration_s']:g} s, step {summary['step_s']:g} s")
         for dof, peaks in summary.get("spectral_peaks", {}).items():
             txt = ", ".join(f"{p['frequency_hz']:.2f} Hz{' (' + p['label'] + ')' if p['label'] else ''}"
