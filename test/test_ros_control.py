@@ -1,6 +1,6 @@
 """Issue 8 on ROS: a controller node in the lockstep loop (reference, ROSCO, an external package).
 
-Short runs (wind step 8 -> 14 m/s moved to t = 1 s): the lockstep ROS run with the reference controller
+Short runs (from 9.5 m/s, just below rated, a wind step of +6 m/s at t = 0.5 s): the lockstep ROS run with the reference controller
 reproduces the in-process closed loop (``coupling.controlled``) bitwise; a second run with a rogue NaN
 publisher on the pitch-command topic is identical (NaN rejected, diagnosed); a stalled controller ends the
 run naming the command (on_timeout error) or is held for exactly the stalled instants (hold); ROSCO runs
@@ -26,9 +26,11 @@ from wt_drivetrain import schema  # noqa: E402
 from wt_drivetrain.launcher import Launcher, ros_environment  # noqa: E402
 
 CONTROLLED = REPO / "config" / "controlled.yaml"
-DURATION = 6.0          # the pitch leaves fine pitch only after about 4 s of the step
+DURATION = 3.0
 ROGUE_S = 2.0           # the rogue run: 200 control instants, 20 of them with a rogue NaN beside the controller
-STEP_AT = {"wind.change_time": 1.0}
+# just below rated (9.7 m/s), then the preset's +6 m/s step at 0.5 s: through rated into pitch control within
+# the run (pitch 1.5 -> 14 deg, rotor speed +12 % in 3 s; from 8 m/s the pitch leaves fine pitch after ~4 s)
+STEP_AT = {"wind.change_time": 0.5, "operating.wind_speed": 9.5}
 
 
 def _env() -> dict:
