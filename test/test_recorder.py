@@ -141,14 +141,14 @@ def test_sigkill_analyze_recovers_all_but_last_chunk(tmp_path):
 
 
 def test_split_by_duration_complete_files_nothing_lost_or_duplicated(tmp_path, ros_env):
-    """3 s lockstep run with split_duration 1 s: run_0/1/2.mcap, each complete on its own (summary,
+    """1.5 s lockstep run with split_duration 0.5 s: run_0/1/2.mcap, each complete on its own (summary,
     config), split between complete steps, per-topic counts summed over the files = published."""
     from mcap.reader import make_reader
     from rosbags.highlevel import AnyReader
 
     bag = tmp_path / "run.mcap"
-    res = Launcher([PAPER_YAML], duration=3.0, record=bag, env=ros_env, quiet=True, timeout=5.0,
-                   split_duration=1.0).run()
+    res = Launcher([PAPER_YAML], duration=1.5, record=bag, env=ros_env, quiet=True, timeout=5.0,
+                   split_duration=0.5).run()
     assert res.ok, (res.message, res.logs.get("recorder_node", [])[-10:])
     files = [tmp_path / f"run_{i}.mcap" for i in range(3)]
     assert res.bag_files == files and not bag.exists()
@@ -176,17 +176,17 @@ def test_split_by_duration_complete_files_nothing_lost_or_duplicated(tmp_path, r
         topic = schema.topic_name(key)
         assert total.get(topic) == pub[topic], (topic, total.get(topic), pub[topic])
     assert total == res.recorded
-    # split between complete steps: file i holds steps [1000 i, 1000 (i+1)) of every per-step topic,
-    # the last step (t = 3 s, drive-train outputs and /clock) stays in the last file
+    # split between complete steps: file i holds steps [500 i, 500 (i+1)) of every per-step topic,
+    # the last step (t = 1.5 s, drive-train outputs and /clock) stays in the last file
     for i, ks in enumerate(steps_of):
         for key in PER_STEP:
             topic = schema.topic_name(key)
-            last = 3000 if i == 2 and key in ("joint_states", "torsion", "loads", "clock") else 1000 * (i + 1) - 1
-            assert ks[topic] == list(range(1000 * i, last + 1)), (i, topic, ks[topic][:3], ks[topic][-3:])
+            last = 1500 if i == 2 and key in ("joint_states", "torsion", "loads", "clock") else 500 * (i + 1) - 1
+            assert ks[topic] == list(range(500 * i, last + 1)), (i, topic, ks[topic][:3], ks[topic][-3:])
     # time ranges contiguous, no overlap
     for a, b in zip(infos, infos[1:]):
         assert a.end_ns < b.start_ns and b.start_ns - a.end_ns == 1_000_000, (a.end_ns, b.start_ns)
-    assert infos[0].start_ns == 0 and infos[-1].end_ns == 3_000_000_000
+    assert infos[0].start_ns == 0 and infos[-1].end_ns == 1_500_000_000
 
 
 def test_split_bad_value_exit_2(tmp_path, ros_env):
