@@ -54,6 +54,22 @@ def machine() -> str:
     return f"{cpu}, {os.cpu_count()} cores{mem}, {platform.system()} {platform.release()}, Python {platform.python_version()}"
 
 
+def host_speed() -> float:
+    """Seconds of a 10**7-iteration pure-Python loop on one core, best of 3: how fast this (shared,
+    virtual) machine runs right now. The figures of two runs compare only at similar host speed (it was
+    seen to vary 5x within a day on the same VM without any load of ours)."""
+    import time
+
+    best = float("inf")
+    for _ in range(3):
+        t = time.perf_counter()
+        s = 0
+        for i in range(10_000_000):
+            s += i
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", type=Path, default=None)
@@ -62,6 +78,8 @@ def main(argv: list[str] | None = None) -> int:
     sys.path.insert(0, str(HERE.parents[1]))
     rows, failed = [], []
     loads: dict[str, float] = {}
+    speed0 = host_speed()
+    print(f"== host speed: 1e7-iteration Python loop {speed0:.2f} s", flush=True)
     for path in sorted(HERE.glob("bench_*.py")):
         if a.only and path.stem not in a.only and path.stem.removeprefix("bench_") not in a.only:
             continue
@@ -81,6 +99,8 @@ def main(argv: list[str] | None = None) -> int:
         "# Benchmarks",
         "",
         f"Measured {dt.date.today().isoformat()} on: {machine()}.",
+        f"Host speed (`run.host_speed`, a 1e7-iteration Python loop, best of 3): {speed0:.2f} s before the "
+        f"modules, {host_speed():.2f} s after; compare figures only at similar host speed.",
         "Regenerate with `make bench`. Targets are the issues' acceptance figures.",
         "",
         "| topic | benchmark | value | unit | note |",
