@@ -297,3 +297,17 @@ def test_windowed_prominences_equal_scipy_find_peaks():
         assert np.array_equal(got_p, props["prominences"]), (x, wlen)
         checked += len(want_i)
     assert checked > 5000
+
+
+def test_background_of_several_spectra_is_each_row_alone_bit_for_bit():
+    """analysis.background of a (k, n) stack (what the streamed summary's finish does for its load spectra)
+    = background of each row on its own, bitwise, for short and long spectra."""
+    from wt_drivetrain.analysis import background
+
+    rng = np.random.default_rng(11)
+    for n in (2, 3, 7, 41, 1000, 30001):
+        a = np.abs(rng.normal(size=(5, n))) ** 2 * np.linspace(1.0, 3.0, n)
+        both = background(a)
+        assert both.shape == a.shape
+        for j in range(5):
+            assert np.array_equal(both[j], background(a[j])), (n, j)

@@ -443,35 +443,44 @@ def background(amp: np.ndarray, width: float = 0.25, min_bins: int = 5) -> np.nd
     """Local background of a spectrum (bins ``0..n-1`` of a uniform frequency axis): the median over a band
     of +-``width`` x the frequency (at least ``min_bins`` bins either side), evaluated on logarithmically
     spaced band centres and interpolated in log frequency (O(n log n)).  A broadband (turbulence) spectrum
-    follows it; a line or a lightly damped resonance stands above it."""
+    follows it; a line or a lightly damped resonance stands above it.  ``amp`` (n,) or several spectra
+    (k, n) at once (one median call per band for all rows: each row as on its own, bit for bit)."""
     a = np.asarray(amp, float)
-    n = len(a)
-    out = np.empty(n)
-    out[0] = a[0]
+    n = a.shape[-1]
     if n < 3:
         return a.copy()
+    out = np.empty(a.shape)
+    out[..., 0] = a[..., 0]
     centres = np.unique(np.concatenate([np.arange(1, min(n, 4 * min_bins)),
                                         np.geomspace(4 * min_bins, n - 1, 200).astype(int)]))
     centres = centres[centres < n]
-    meds = np.array([np.median(a[max(1, c - max(min_bins, int(width * c))): c + max(min_bins, int(width * c)) + 1])
-                     for c in centres])
-    out[1:] = np.exp(np.interp(np.log(np.arange(1, n)), np.log(centres), np.log(np.maximum(meds, 1e-300))))
+    meds = np.stack([np.median(a[..., max(1, c - max(min_bins, int(width * c))): c + max(min_bins, int(width * c)) + 1],
+                               axis=-1) for c in centres], axis=-1)
+    x, xp = np.log(np.arange(1, n)), np.log(centres)
+    logm = np.log(np.maximum(meds, 1e-300))
+    if a.ndim == 1:
+        out[1:] = np.exp(np.interp(x, xp, logm))
+    else:
+        for j in range(a.shape[0]):
+            out[j, 1:] = np.exp(np.interp(x, xp, logm[j]))
     return out
 
 
 def prominent_peaks(f: np.ndarray, amp: np.ndarray, n: int = 6, fmin: float = 0.0, fmax: float | None = None,
-                    min_prominence: float = 3.0, separation_bins: int = 3, floor: float = 1e-12) -> list[Peak]:
+                    min_prominence: float = 3.0, separation_bins: int = 3, floor: float = 1e-12,
+                    bg: np.ndarray | None = None) -> list[Peak]:
     """The ``n`` peaks that stand out most from the local :func:`background` (ratio >= ``min_prominence``),
     by prominence; a peak must be the largest value within +-``separation_bins`` or +-0.5 % of its
     frequency (window leakage of a stronger line is not a peak) and above the absolute ``floor``.
 
     Vectorised: the cheap conditions (band, floor, rising edge, prominence) select the candidates, the
-    window maximum is checked for those only (a 600 s spectrum at 1 kHz has 300 000 bins)."""
+    window maximum is checked for those only (a 600 s spectrum at 1 kHz has 300 000 bins).  ``bg``: the
+    spectrum's :func:`background` if already computed (several spectra at once)."""
     f, a = np.asarray(f, float), np.asarray(amp, float)
     if len(a) < 3:
         return []
     hi = fmax if fmax is not None else f[-1]
-    bg = background(a)
+    bg = background(a) if bg is None else bg
     i = np.arange(1, len(a) - 1)
     ai = a[1:-1]
     ratio = np.divide(ai, bg[1:-1], out=np.full_like(ai, np.inf), where=bg[1:-1] > 0)
@@ -1268,12 +1277,13 @@ class StreamingSummary:
                                   f"({self.seg.nper * self.dt:g} s), half overlap, RMS amplitude")
         fx, ax = self._amplitude(self.p_sig)
         lp = {}
+        bgs = background(ax) if len(self.sig_names) else None      # all load spectra at once
         for j, name in enumerate(self.sig_names):
             floor = max(1e-12, 1e-12 * float(self.sig_max[j]))
             lp[name] = [{"frequency_hz": p.frequency_hz, "amplitude": p.amplitude, "prominence": p.prominence,
                          "label": p.label}
-                        for p in label_peaks(prominent_peaks(fx, ax[j], n=self.n_peaks, fmin=fx[1], floor=floor), refs,
-                                             tol, tols)]
+                        for p in label_peaks(prominent_peaks(fx, ax[j], n=self.n_peaks, fmin=fx[1], floor=floor,
+                                                             bg=bgs[j]), refs, tol, tols)]
         out["load_spectral_peaks"] = lp
         if self.fit is not None:
             out["rotor_orders"] = dict(zip(self.sig_names, self.fit.result()))
