@@ -69,6 +69,18 @@ def _alive(pid: int) -> bool:
         return False
 
 
+def _exit_times(pids, since: float, limit_s: float = 30.0, poll_s: float = 0.02) -> tuple[dict[int, float], set[int]]:
+    """({pid: seconds after ``since`` (monotonic) it was gone}, pids still alive after ``limit_s``)."""
+    left, gone = set(pids), {}
+    while left and time.monotonic() - since < limit_s:
+        for p in list(left):
+            if not _alive(p):
+                gone[p] = time.monotonic() - since
+                left.discard(p)
+        time.sleep(poll_s)
+    return gone, left
+
+
 class Launch:
     """A ``wt-drivetrain launch`` process whose stdout/stderr lines are collected with their arrival times."""
 
@@ -253,15 +265,7 @@ def test_sigkilled_launcher_leaves_no_process_and_a_finalised_bag(ros_env, tmp_p
         kids = _descendants(run.proc.pid)
         assert len(kids) >= 5, kids
         run.proc.kill()
-        t_kill = time.monotonic()
-        left = set(kids)
-        gone_at = {}
-        while left and time.monotonic() - t_kill < 30:
-            for p in list(left):
-                if not _alive(p):
-                    gone_at[p] = time.monotonic() - t_kill
-                    left.discard(p)
-            time.sleep(0.02)
+        gone_at, left = _exit_times(kids, time.monotonic())
         assert not left, f"still running 30 s after the launcher's SIGKILL: {left}"
         slowest = max(gone_at.values())
         print("orphans gone after (s):", sorted(round(v, 3) for v in gone_at.values()))

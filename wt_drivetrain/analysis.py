@@ -95,6 +95,39 @@ def _bag_topics(path: Path, lean: bool):
     return inf, js_topic, spec, {v: k for k, v in wanted.items() if v is not None}
 
 
+def _finite_rows(topic: str, st: np.ndarray, vals: dict[str, np.ndarray], report: bags.ReadReport):
+    """(stamps, values) of the rows whose values are all finite; the others are flagged ``non_finite``."""
+    ok = np.ones(len(st), dtype=bool)
+    for v in vals.values():
+        ok &= np.all(np.isfinite(v.reshape(len(ok), -1)), axis=1)
+    report.flag(topic, "non_finite", int((~ok).sum()))
+    if ok.all():
+        return st, vals
+    return st[ok], {f: v[ok] for f, v in vals.items()}
+
+
+def _run_data(t_ns: np.ndarray, cols: dict[str, dict[str, np.ndarray]], examples: dict, lean: bool,
+              report: bags.ReadReport | None) -> RunData:
+    """A :class:`RunData` of joined rows: ``cols`` {topic key: {field: values}} on the steps ``t_ns``,
+    ``examples`` {topic key: its first message} (names of the DOFs, loads, electrical quantities)."""
+    js = cols["joint_states"]
+    run = RunData(t=t_ns * 1e-9, dof=tuple(examples["joint_states"].name), angle=js["position"],
+                  speed=js["velocity"], net_torque=None if lean else js["effort"], report=report)
+    if "torsion" in cols:
+        run.torsion = cols["torsion"]["position"]
+    if "loads" in cols:
+        run.load_names = tuple(examples["loads"].name)
+        run.loads = cols["loads"]["effort"]
+    for key, attr, f in (("aero_wrench", "aero_torque", "wrench.torque.x"), ("aero_wrench", "thrust", "wrench.force.x"),
+                         ("generator_wrench", "generator_torque", "wrench.torque.x"), ("wind", "wind", "vector.x")):
+        if key in cols:
+            setattr(run, attr, cols[key][f])
+    if "electrical" in cols:
+        run.electrical_names = tuple(examples["electrical"].name)
+        run.electrical = cols["electrical"]["position"]
+    return run
+
+
 def load_run(path: str | Path, lean: bool = False) -> RunData:
     """Read an MCAP (complete, truncated or with damaged chunks) with our topics into a :class:`RunData`.
 
@@ -137,14 +170,9 @@ def load_run(path: str | Path, lean: bool = False) -> RunData:
 
     def clean(key, d):
         """Rows with finite values, one per stamp, in stamp order."""
-        ok = np.ones(len(d.stamps_ns), dtype=bool)
-        for v in d.values.values():
-            ok &= np.all(np.isfinite(v.reshape(len(ok), -1)), axis=1)
-        report.flag(d.topic, "non_finite", int((~ok).sum()))
-        if ok.all() and (len(d.stamps_ns) < 2 or np.all(np.diff(d.stamps_ns) > 0)):
-            return d.stamps_ns, d.values              # the usual case: nothing to drop or sort
-        st = d.stamps_ns[ok]
-        vals = {f: v[ok] for f, v in d.values.items()}
+        st, vals = _finite_rows(d.topic, d.stamps_ns, d.values, report)
+        if len(st) < 2 or np.all(np.diff(st) > 0):
+            return st, vals                           # the usual case: nothing to drop or sort
         order = np.argsort(st, kind="stable")
         st = st[order]
         uniq = np.ones(len(st), dtype=bool)
@@ -166,28 +194,14 @@ def load_run(path: str | Path, lean: bool = False) -> RunData:
     if len(common) < 2:
         raise AnalysisError(f"{path}: fewer than 2 steps that every topic has; nothing to analyse")
 
-    def pick(key, f):
+    def pick(key):
         st, vals = cleaned[key]
         if len(st) == len(common):            # common is a subset of st: the same steps
-            return vals[f]
-        return vals[f][np.searchsorted(st, common)]
+            return vals
+        ix = np.searchsorted(st, common)
+        return {f: v[ix] for f, v in vals.items()}
 
-    run = RunData(t=common * 1e-9, dof=tuple(js.example.name), angle=pick("joint_states", "position"),
-                  speed=pick("joint_states", "velocity"),
-                  net_torque=None if lean else pick("joint_states", "effort"), report=report)
-    if "torsion" in cleaned:
-        run.torsion = pick("torsion", "position")
-    if "loads" in cleaned:
-        run.load_names = tuple(got["loads"].example.name)
-        run.loads = pick("loads", "effort")
-    for key, attr, f in (("aero_wrench", "aero_torque", "wrench.torque.x"), ("aero_wrench", "thrust", "wrench.force.x"),
-                         ("generator_wrench", "generator_torque", "wrench.torque.x"), ("wind", "wind", "vector.x")):
-        if key in cleaned:
-            setattr(run, attr, pick(key, f))
-    if "electrical" in cleaned:
-        run.electrical_names = tuple(got["electrical"].example.name)
-        run.electrical = pick("electrical", "position")
-    return run
+    return _run_data(common, {k: pick(k) for k in cleaned}, {k: d.example for k, d in got.items()}, lean, report)
 
 
 class _NotStreamable(Exception):
@@ -226,12 +240,8 @@ def stream_run(path: str | Path, lean: bool = True, block_rows: int = 10_000,
                 raise _NotStreamable(f"{t}: first message of another run")
 
     def clean(topic, st, vals):
-        ok = np.ones(len(st), dtype=bool)
-        for v in vals.values():
-            ok &= np.all(np.isfinite(v.reshape(len(ok), -1)), axis=1)
-        report.flag(topic, "non_finite", int((~ok).sum()))
-        if not ok.all():
-            st, vals = st[ok], {f: v[ok] for f, v in vals.items()}
+        """Finite rows, one per stamp (in order, or the bag is not streamable)."""
+        st, vals = _finite_rows(topic, st, vals, report)
         if not len(st):
             return st, vals
         prev = last.get(topic)
@@ -269,28 +279,8 @@ def stream_run(path: str | Path, lean: bool = True, block_rows: int = 10_000,
             b[1] = {f: v[cut[t]:] for f, v in b[1].items()}
         if not len(common):
             return None
-        js = tds[js_topic]
-        run = RunData(t=common * 1e-9, dof=tuple(js.example.name), angle=cols[js_topic]["position"],
-                      speed=cols[js_topic]["velocity"],
-                      net_torque=None if lean else cols[js_topic]["effort"], report=None)
-        key_of = {t: by_topic[t] for t in buf}
-        for t, c in cols.items():
-            k = key_of[t]
-            if k == "torsion":
-                run.torsion = c["position"]
-            elif k == "loads":
-                run.load_names = tuple(tds[t].example.name)
-                run.loads = c["effort"]
-            elif k == "aero_wrench":
-                run.aero_torque, run.thrust = c["wrench.torque.x"], c["wrench.force.x"]
-            elif k == "generator_wrench":
-                run.generator_torque = c["wrench.torque.x"]
-            elif k == "wind":
-                run.wind = c["vector.x"]
-            elif k == "electrical":
-                run.electrical_names = tuple(tds[t].example.name)
-                run.electrical = c["position"]
-        return run
+        return _run_data(common, {by_topic[t]: c for t, c in cols.items()},
+                         {by_topic[t]: tds[t].example for t in cols}, lean, None)
 
     def blocks_of(run: RunData | None, final: bool) -> Iterator[RunData]:
         nonlocal pending_rows
@@ -311,9 +301,11 @@ def stream_run(path: str | Path, lean: bool = True, block_rows: int = 10_000,
         for t, (st, vals) in batch.items():
             st, vals = clean(t, st, vals)
             b = buf.setdefault(t, [np.empty(0, np.int64), {f: np.empty((0,) + v.shape[1:]) for f, v in vals.items()}])
-            if len(st):
-                b[0] = np.concatenate([b[0], st]) if len(b[0]) else st
-                b[1] = {f: (np.concatenate([b[1][f], v]) if len(b[0]) > len(st) else v) for f, v in vals.items()}
+            if len(st) and len(b[0]):
+                b[0] = np.concatenate([b[0], st])
+                b[1] = {f: np.concatenate([b[1][f], v]) for f, v in vals.items()}
+            elif len(st):
+                b[0], b[1] = st, vals
         if not started:
             if not expected <= set(tds) or js_topic not in tds:
                 continue
@@ -330,9 +322,7 @@ def stream_run(path: str | Path, lean: bool = True, block_rows: int = 10_000,
         check_frames()
     # the end: steps past the end of the shortest topic are not losses (the responders' topics end a
     # step before the joint states'); they stay out as in load_run
-    ends = [v for t, v in last.items()]
-    tail = min(ends) if ends else -1
-    final = join(tail) if buf and js_topic in buf else None
+    final = join(min(last.values(), default=-1)) if js_topic in buf else None
     if emitted + (0 if final is None else len(final.t)) + pending_rows < 2:
         raise AnalysisError(f"{path}: fewer than 2 steps that every topic has; nothing to analyse")
     for r in blocks_of(final, True):
@@ -457,12 +447,9 @@ def background(amp: np.ndarray, width: float = 0.25, min_bins: int = 5) -> np.nd
     meds = np.stack([np.median(a[..., max(1, c - max(min_bins, int(width * c))): c + max(min_bins, int(width * c)) + 1],
                                axis=-1) for c in centres], axis=-1)
     x, xp = np.log(np.arange(1, n)), np.log(centres)
-    logm = np.log(np.maximum(meds, 1e-300))
-    if a.ndim == 1:
-        out[1:] = np.exp(np.interp(x, xp, logm))
-    else:
-        for j in range(a.shape[0]):
-            out[j, 1:] = np.exp(np.interp(x, xp, logm[j]))
+    logm = np.log(np.maximum(meds, 1e-300)).reshape(-1, len(centres))
+    for row, lm in zip(out.reshape(-1, n), logm):     # views of ``out``: one spectrum per row
+        row[1:] = np.exp(np.interp(x, xp, lm))
     return out
 
 
@@ -1327,11 +1314,7 @@ def summarize_streamed(run: RunData, config=None, n_peaks: int = 5, skip_s: floa
     s = StreamingSummary(config, n_peaks=n_peaks, skip_s=skip_s, **kw)
     n = len(run.t)
     for a in range(0, n, block_rows):
-        b = min(n, a + block_rows)
-        kw2 = {}
-        for f in run.__dataclass_fields__:
-            v = getattr(run, f)
-            kw2[f] = v[a:b] if isinstance(v, np.ndarray) else v
-        kw2["report"] = None
-        s.add(RunData(**kw2))
+        blk = _slice_run(run, a, min(n, a + block_rows))
+        blk.report = None
+        s.add(blk)
     return s.result(report=run.report)

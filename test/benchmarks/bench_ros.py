@@ -160,7 +160,7 @@ def param_latency(duration: float = 5.0) -> dict:
 def orphan_exit() -> dict:
     """``wt-drivetrain launch --record`` SIGKILLed mid-run (issue 12 item 2): seconds from the kill to each
     node process gone (they notice the re-parenting, stop as on SIGTERM, the recorder finalises its bag)."""
-    from test.test_ros_isolation import _alive, _descendants   # the test's /proc helpers
+    from test.test_ros_isolation import _descendants, _exit_times   # the test's /proc helpers
 
     wt = str(Path(sys.prefix) / "bin" / "wt-drivetrain")
     with tempfile.TemporaryDirectory() as tmp:
@@ -177,14 +177,7 @@ def orphan_exit() -> dict:
                 time.sleep(0.05)
             kids = _descendants(proc.pid)
             proc.kill()
-            t_kill = time.monotonic()
-            gone, left = {}, set(kids)
-            while left and time.monotonic() - t_kill < 30:
-                for p in list(left):
-                    if not _alive(p):
-                        gone[p] = time.monotonic() - t_kill
-                        left.discard(p)
-                time.sleep(0.01)
+            gone, left = _exit_times(kids, time.monotonic(), poll_s=0.01)
             if left:
                 raise RuntimeError(f"{len(left)} node processes alive 30 s after the launcher's SIGKILL")
         finally:

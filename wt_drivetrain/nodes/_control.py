@@ -195,7 +195,7 @@ class CommandInput:
         if j not in self.store:
             # the controller's first answer also holds its own start-up (imports, type support, first
             # callback: seconds on a loaded machine), so it gets the node's peer timeout if that is longer
-            wait = self.timeout if self.received else max(self.timeout, float(getattr(node, "timeout", 0.0)))
+            wait = self.timeout if self.received else max(self.timeout, node.timeout)
             deadline = time.monotonic() + wait
             while j not in self.store:
                 node.check_signal()
