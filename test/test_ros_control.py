@@ -253,3 +253,57 @@ def test_external_example_controller(tmp_path):
     s = _series(bag)
     w = s["/wt/drivetrain/joint_states"][:, 7]
     assert np.isfinite(w).all() and w.max() < 1.1 * 87.096      # speed held below 110 % of rated
+
+
+HANDSHAKE = r"""
+import sys, time, rclpy
+from rclpy.node import Node
+from geometry_msgs.msg import WrenchStamped
+from sensor_msgs.msg import JointState
+from wt_drivetrain.nodes._base import step_qos
+rclpy.init()
+probe = Node("probe")
+def controller_reads_state(wait_s):
+    # is my_controller among the readers of the state within wait_s (serving the graph meanwhile)?
+    end = time.monotonic() + wait_s
+    while time.monotonic() < end:
+        rclpy.spin_once(probe, timeout_sec=0.05)
+        if "my_controller" in [i.node_name for i in probe.get_subscriptions_info_by_topic("/wt/drivetrain/joint_states")]:
+            return True
+    return False
+end = time.monotonic() + float(sys.argv[1])     # the controller's process start (imports) first
+while time.monotonic() < end and "my_controller" not in probe.get_node_names():
+    rclpy.spin_once(probe, timeout_sec=0.05)
+print("started", "my_controller" in probe.get_node_names(), flush=True)
+print("alone", controller_reads_state(1.5), flush=True)
+aero = Node("aero_node", namespace="/wt")
+aero.create_subscription(JointState, "controller/pitch_command", lambda m: None, step_qos())
+print("aero only", controller_reads_state(1.5), flush=True)
+gen = Node("generator_node", namespace="/wt")
+gen.create_subscription(WrenchStamped, "controller/torque_command", lambda m: None, step_qos())
+print("both", controller_reads_state(float(sys.argv[1])), flush=True)
+"""
+
+
+def test_example_controller_subscribes_once_its_commands_can_be_delivered():
+    """The example controller reads the state only once both command writers have matched aero_node and
+    generator_node: an answer published before that could be lost (a reliable volatile writer sends nothing
+    to a reader it has not matched; seen in CI as a 30 s wait for the first pitch command). The drivetrain
+    waits for this reader before its first step, so the handshake orders the whole start."""
+    from test.conftest import load_factor
+
+    env = _env()
+    env["PYTHONPATH"] = str(REPO / "examples" / "my_controller") + ":" + env.get("PYTHONPATH", "")
+    ctl = subprocess.Popen([sys.executable, "-m", "my_controller.node", "--ros-args", "-r", "__ns:=/wt"],
+                           env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        wait = str(20.0 * load_factor())
+        out = subprocess.run([sys.executable, "-c", HANDSHAKE, wait], env=env, capture_output=True, text=True,
+                             timeout=120)
+    finally:
+        ctl.terminate()
+        err = ctl.communicate(timeout=10)[1]
+    lines = out.stdout.splitlines()
+    assert lines == ["started True", "alone False", "aero only False", "both True"], (out.stdout, out.stderr, err)
+    assert ctl.returncode in (0, -15), err          # SIGTERM ends it without a traceback
+    assert "Traceback" not in err, err

@@ -203,6 +203,11 @@ class CommandInput:
                 if time.monotonic() > deadline and j not in self.store:
                     text = (f"controller: no {self.topic} command stamped {j * node.dt:.3f} s "
                             f"within {wait:g} s")
+                    if not self.received:
+                        # the answer to the first state is the one a controller loses if it answered before its
+                        # writer had matched this reader (docs/control.md "The controller must wait too")
+                        text += (" (none received yet: does the controller answer before its command writer "
+                                 "has matched this node's reader? docs/control.md)")
                     if self.on_timeout == "error":
                         raise Stop(1, text + " (controller.on_timeout: error)")
                     self._note("held_commands", text + f"; holding the last command {self.value:g} {self.unit} "

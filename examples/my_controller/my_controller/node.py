@@ -13,6 +13,7 @@ Run: ros2 run my_controller controller_node --ros-args -r __ns:=/wt
 """
 import rclpy
 from geometry_msgs.msg import WrenchStamped
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
@@ -29,9 +30,31 @@ class ControllerNode(Node):
         self.period_ns = int(round(self.law.dt * 1e9))
         # reliable; deep enough for the steps between two control instants (lockstep runs ahead by <= N steps)
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+        self.qos = qos
         self.pitch_pub = self.create_publisher(JointState, "controller/pitch_command", qos)
         self.torque_pub = self.create_publisher(WrenchStamped, "controller/torque_command", qos)
-        self.create_subscription(JointState, "drivetrain/joint_states", self.on_state, qos)
+        # Subscribe to the state only once both command writers have matched their readers: a reliable
+        # volatile writer sends nothing to a reader it has not matched yet, and DDS discovery is not
+        # symmetric (aero may already see this writer while this writer does not see aero yet), so an
+        # answer to the first state could be lost. The drivetrain waits for this subscription before its
+        # first step, so nothing is missed by subscribing late (docs/control.md "Start-up").
+        self.state_sub = None
+        # a steady clock: with use_sim_time the node's clock stands still until /clock ticks, which it
+        # does only once the run has started
+        self.ready_timer = self.create_timer(0.02, self.subscribe_when_matched,
+                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def matched(self, pub, consumer: str) -> bool:
+        """``consumer`` reads ``pub``'s topic and every simulation reader seen in the graph is matched."""
+        names = [i.node_name for i in self.get_subscriptions_info_by_topic(pub.topic_name)]
+        ours = sum(1 for n in names if n in ("aero_node", "generator_node", "recorder_node"))
+        return consumer in names and pub.get_subscription_count() >= ours
+
+    def subscribe_when_matched(self):
+        if self.matched(self.pitch_pub, "aero_node") and self.matched(self.torque_pub, "generator_node"):
+            self.ready_timer.cancel()
+            self.state_sub = self.create_subscription(JointState, "drivetrain/joint_states", self.on_state,
+                                                      self.qos)
 
     def on_state(self, msg):
         stamp = msg.header.stamp
