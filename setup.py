@@ -48,6 +48,7 @@ setup(
         "lz4>=4",
         "rosbags>=0.10",
         "rainflow>=3.2",
+        "threadpoolctl>=3.1",    # one BLAS thread in the summary (analysis._one_blas_thread: measured)
         "dask>=2024.1",          # sweep engine (installed: 2026.11.0)
         "distributed>=2024.1",   # LocalCluster / remote scheduler (installed: 2026.11.0)
     ],

@@ -311,3 +311,38 @@ def test_background_of_several_spectra_is_each_row_alone_bit_for_bit():
         assert both.shape == a.shape
         for j in range(5):
             assert np.array_equal(both[j], background(a[j])), (n, j)
+
+
+BLAS_PROBE = r"""
+import json, warnings
+from wt_drivetrain.coupling.solver import Simulation, SummarySink
+from wt_drivetrain.params import load_config
+from test.conftest import PAPER_YAML
+cfg = load_config([PAPER_YAML, PAPER_YAML.parent / "generating.yaml"], {"wind.kind": "turbulent"})
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")
+    sink = SummarySink(cfg, skip_s=1.0, expected_s=40.0, direct_s=10.0, segment_s=8.0)
+    Simulation(cfg, 40.0).run(sink=[sink], keep=False)
+print(json.dumps(sink.result(), sort_keys=True, default=str))
+"""
+
+
+def test_summary_does_not_depend_on_the_blas_thread_count():
+    """The streamed summary of one run is byte-identical with 1 and 4 OpenBLAS threads (it runs BLAS on one
+    thread: analysis._one_blas_thread). Without that, threaded products sum in another order (last-bit
+    differences in the rotor orders and spectra) and OpenBLAS threads busy-wait beside the reader's."""
+    import os
+    import subprocess
+    import sys
+
+    from test.conftest import REPO
+
+    out = []
+    for n in ("1", "4"):
+        env = dict(os.environ, OPENBLAS_NUM_THREADS=n, PYTHONPATH=str(REPO))
+        p = subprocess.run([sys.executable, "-c", BLAS_PROBE], env=env, capture_output=True, text=True,
+                           timeout=300, cwd=REPO)
+        assert p.returncode == 0, p.stderr[-2000:]
+        out.append(p.stdout)
+    assert out[0] == out[1]
+    assert '"rotor_orders"' in out[0] and '"spectral_method": "Welch' in out[0]

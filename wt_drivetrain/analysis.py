@@ -9,6 +9,7 @@ frequency falls on a bin shows a peak of height ``A`` (units of the signal).  De
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -18,6 +19,28 @@ from typing import Any, Iterable, Iterator, Mapping
 import numpy as np
 
 from . import bags, schema
+
+
+@lru_cache(maxsize=1)
+def _blas_controller():
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
+def _one_blas_thread(fn):
+    """Run ``fn`` with BLAS on one thread (threadpoolctl).  The summary's callers run threads of their own
+    (the bag reader's pool, the solver's output sinks, the summary thread itself), and OpenBLAS threads on
+    top oversubscribe the cores and busy-wait between calls: measured on 2 cores, ``analyze`` of a 600 s bag
+    10.7 -> 8.5 s wall and 17.5 -> 12.4 s CPU.  It also makes the summary independent of the machine's BLAS
+    thread count (a threaded matrix product sums in another order: last-bit differences)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        with _blas_controller().limit(limits=1, user_api="blas"):
+            return fn(*args, **kwargs)
+
+    return wrapper
 
 
 # ------------------------------------------------------------------------------------------------
@@ -849,6 +872,7 @@ def _resonance_entries(tp: dict, refs: dict, tol: float, duration: float, dampin
             for name, peaks in tp.items()}
 
 
+@_one_blas_thread
 def summarize(run: RunData, config=None, n_peaks: int = 5, skip_s: float = 0.0) -> dict:
     """JSON-ready summary: speeds, shaft torques (mean, peak, DAF), LSS DEL, spectral peaks per DOF,
     labelled with the modal and excitation frequencies when ``config`` is given."""
@@ -1056,6 +1080,7 @@ class StreamingSummary:
         self._rows = 0
 
     # ---------------------------------------------------------------------------------------------
+    @_one_blas_thread
     def add(self, block: RunData) -> None:
         """Consecutive rows of the run (a :class:`RunData` of the series :func:`summarize` uses)."""
         if not len(block.t):
@@ -1076,6 +1101,7 @@ class StreamingSummary:
             for b in buffered:          # block by block: no second copy of the buffer
                 self._stream(b)
 
+    @_one_blas_thread
     def result(self, report=None) -> dict:
         """The summary (see :func:`summarize`); ``report``: the bag's read report, if any."""
         if self._t0 is None:
