@@ -107,7 +107,7 @@ def steady_rotor_speed(config: Config, aero, pitch: float, omega0: float, ratio:
     brackets = [(a, b) for a, b, ra, rb in zip(grid, grid[1:], r, r[1:]) if ra == 0 or ra * rb < 0]
     roots = []
     if brackets:
-        from scipy.optimize import brentq       # imported only when there is a root to polish (~0.3 s)
+        from .roots import brentq               # scipy's steps without importing scipy.optimize (0.4 s)
 
         roots = [brentq(residual, a, b, xtol=1e-12) for a, b in brackets]
     # a stable equilibrium has d(residual)/dw < 0 (more speed -> net braking torque)

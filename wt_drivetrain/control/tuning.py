@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import brentq
+from ..roots import brentq
 
 from ..params import Config, ConfigError
 

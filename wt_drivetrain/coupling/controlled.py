@@ -29,7 +29,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import brentq
+from ..roots import brentq
 
 from ..aero.component import aero_step_kernel
 from ..schema import wire_pitch

@@ -22,7 +22,7 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import brentq
+from ..roots import brentq
 
 from ..params import Config, ConfigError
 
