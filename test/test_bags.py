@@ -112,10 +112,10 @@ def _reference_bag(r, path):
 
     ns = schema.DEFAULT_NAMESPACE
     dof, loads, elec = list(r.dof), list(r.load_names), list(r.electrical_names)
-    ts = cdr_mod().typestore()
+    ts = cdr_mod().jazzy_store()          # the whole Jazzy store of rosbags, not the package's own
 
     def enc(t, d):
-        return bytes(ts.serialize_cdr(cdr_mod().to_message(t, d), t))
+        return bytes(ts.serialize_cdr(cdr_mod().to_message(t, d, ts), t))
 
     with open(path, "wb") as f:
         w = Writer(f, chunk_size=256 * 1024, compression=CompressionType.ZSTD)

@@ -168,3 +168,31 @@ def test_cdr_template_interface_unchanged():
         tpl.view("header.stamp.sec")
     rows = tpl.render(np.array([[1, 2, 3.0, 4.0, 5.0, 6.0]]))
     np.testing.assert_array_equal(tpl.parse(rows), [[1, 2, 3.0, 4.0, 5.0, 6.0]])
+
+
+def test_own_type_store_equals_rosbags_jazzy_store():
+    """The package's type store (bundled definitions, data/msgdefs.json) has exactly the Jazzy store's
+    definitions of its types and their dependencies, and serialises a message to the same bytes; a type
+    it does not have comes from the whole Jazzy store."""
+    import sys
+
+    sys.path.insert(0, str(schema.__file__).rsplit("/", 1)[0] + "/data")
+    try:
+        import make_msgdefs
+    finally:
+        sys.path.pop(0)
+    assert cdr.msgdefs() == make_msgdefs.definitions()        # regenerate: wt_drivetrain/data/make_msgdefs.py
+    own, full = cdr.typestore(), cdr.jazzy_store()
+    assert own is not full and set(cdr.OWN_TYPES) <= set(own.fielddefs)
+    for t in own.fielddefs:
+        assert own.fielddefs[t] == full.fielddefs[t], t
+    for t in cdr.OWN_TYPES:
+        assert schema.message_definition(t) == full.generate_msgdef(t, ros_version=2)[0]
+    d = schema.joint_state(123_456_789_012, ["a", "bb"], [1.0, -2.5], [0.5, 3.0], [7.0, 8.0])
+    assert cdr.encode(schema.JOINT_STATE, d) == bytes(full.serialize_cdr(cdr.to_message(schema.JOINT_STATE, d, full),
+                                                                         schema.JOINT_STATE))
+    other = "geometry_msgs/msg/PointStamped"
+    assert cdr.typestore(other) is full and other not in own.fielddefs
+    data = cdr.encode(other, {"header": {"frame_id": "x", "stamp": {"sec": 3}}, "point": {"y": 2.5}})
+    m = cdr.decode(other, data)
+    assert (m.point.y, m.header.frame_id, m.header.stamp.sec) == (2.5, "x", 3)

@@ -31,29 +31,65 @@ _DTYPES = {"float64": "<f8", "float32": "<f4", "int64": "<i8", "uint64": "<u8", 
            "uint32": "<u4"}
 
 
+#: the package's own message types (wt_drivetrain/data/msgdefs.json holds their Jazzy definitions)
+OWN_TYPES = ("sensor_msgs/msg/JointState", "geometry_msgs/msg/WrenchStamped", "geometry_msgs/msg/Vector3Stamped",
+             "rosgraph_msgs/msg/Clock", "diagnostic_msgs/msg/DiagnosticArray", "std_msgs/msg/Header")
+
+
 @lru_cache(maxsize=1)
-def typestore():
-    """The rosbags type store of ROS 2 Jazzy (message classes, definitions, CDR (de)serializer)."""
+def jazzy_store():
+    """The rosbags type store of all of ROS 2 Jazzy (0.28 s to build: it imports every older store)."""
     from rosbags.typesys import Stores, get_typestore
 
     return get_typestore(Stores.ROS2_JAZZY)
 
 
-def _fields(msg_type: str):
-    return typestore().fielddefs[msg_type][1]
+@lru_cache(maxsize=1)
+def msgdefs() -> dict[str, str]:
+    """``{type: concatenated ros2msg definition}`` of :data:`OWN_TYPES`, generated from rosbags' Jazzy store by
+    ``wt_drivetrain/data/make_msgdefs.py`` (test_cdr checks they are still equal)."""
+    import json
+    from pathlib import Path
+
+    return json.loads((Path(__file__).parent / "data" / "msgdefs.json").read_text())
 
 
-def to_message(msg_type: str, value: dict) -> Any:
-    """rosbags message object of ``msg_type`` from a dict of our layout (missing fields = zero/empty)."""
+@lru_cache(maxsize=1)
+def _own_store():
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    ts = get_typestore(Stores.EMPTY)
+    for name, text in msgdefs().items():
+        ts.register(get_types_from_msg(text, name))
+    return ts
+
+
+def typestore(msg_type: str | None = None):
+    """The rosbags type store (message classes, definitions, CDR (de)serializer) for ``msg_type``: the
+    package's own types and their dependencies from their bundled Jazzy definitions (0.11 s to build, on
+    every node's, ``analyze``'s and ``simulate``'s start-up path), any other type from the whole Jazzy store."""
+    own = _own_store()
+    if msg_type is None or msg_type in own.fielddefs:
+        return own
+    return jazzy_store()
+
+
+def _fields(msg_type: str, ts=None):
+    return (ts or typestore(msg_type)).fielddefs[msg_type][1]
+
+
+def to_message(msg_type: str, value: dict, ts=None) -> Any:
+    """rosbags message object of ``msg_type`` from a dict of our layout (missing fields = zero/empty);
+    ``ts``: the type store (nested messages come from the same one)."""
     from rosbags.typesys.store import Nodetype
 
-    ts = typestore()
+    ts = ts or typestore(msg_type)
     cls = ts.types[msg_type]
     kw = {}
-    for name, (kind, spec) in _fields(msg_type):
+    for name, (kind, spec) in _fields(msg_type, ts):
         v = value.get(name) if isinstance(value, dict) else None
         if kind == Nodetype.NAME:
-            kw[name] = to_message(spec, v or {})
+            kw[name] = to_message(spec, v or {}, ts)
         elif kind == Nodetype.BASE:
             base = spec[0]
             kw[name] = (str(v) if v is not None else "") if base == "string" else _scalar(base, v)
@@ -61,7 +97,7 @@ def to_message(msg_type: str, value: dict) -> Any:
             (ekind, espec), _n = spec
             items = list(v) if v is not None else []
             if ekind == Nodetype.NAME:
-                kw[name] = [to_message(espec, it) for it in items]
+                kw[name] = [to_message(espec, it, ts) for it in items]
             elif espec[0] == "string":
                 kw[name] = [str(it) for it in items]
             else:
@@ -101,8 +137,9 @@ def to_dict(msg) -> Any:
 
 def encode(msg_type: str, value) -> bytes:
     """CDR bytes of one message (a dict of our layout or a rosbags message object)."""
-    msg = value if hasattr(value, "__msgtype__") else to_message(msg_type, value)
-    return bytes(typestore().serialize_cdr(msg, msg_type))
+    ts = typestore(msg_type)
+    msg = value if hasattr(value, "__msgtype__") else to_message(msg_type, value, ts)
+    return bytes(ts.serialize_cdr(msg, msg_type))
 
 
 def decode(msg_type: str, data: bytes | memoryview) -> Any:
@@ -112,7 +149,7 @@ def decode(msg_type: str, data: bytes | memoryview) -> Any:
     to 12 on Jazzy; padding and an over-long buffer), which
     rosbags' strict size check refuses: the message is then read from the shortest such prefix.
     Raises ``ValueError`` naming the type for bytes that are not a valid message of it."""
-    ts = typestore()
+    ts = typestore(msg_type)
     try:
         return ts.deserialize_cdr(data, msg_type)
     except Exception as exc:  # rosbags raises several types for malformed input

@@ -430,9 +430,10 @@ def _preload_messages(extra) -> None:
 def _warm_up() -> None:
     """Work a node does right after the go that needs no ROS context, done before it (measured on the
     drivetrain node's start after the go, docs/ros.md): the rosbags type store under its CDR templates
-    (:func:`wt_drivetrain.cdr.typestore`, cached; 0.23 s) and the module-file table of :mod:`inspect`, which
-    rclpy's logger fills at its first call to find the caller (``inspect.getframeinfo``: 0.35 s with numba's
-    modules loaded; later calls look up only modules imported since)."""
+    (:func:`wt_drivetrain.cdr.typestore`, cached; 0.11 s, the whole Jazzy store took 0.28 s) and the
+    module-file table of :mod:`inspect`, which rclpy's logger fills at its first call to find the caller
+    (``inspect.getframeinfo``: 0.35 s with numba's modules loaded; later calls look up only modules
+    imported since)."""
     import inspect
 
     with contextlib.suppress(Exception):

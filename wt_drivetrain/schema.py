@@ -180,9 +180,13 @@ def message_definition(msg_type: str) -> str:
 
     Generated from the ROS 2 Jazzy type store shipped by ``rosbags`` (pure Python, no ROS needed),
     in rosbag2's format: the type's own fields, then each dependency after a line of 80 '=' and
-    ``MSG: pkg/Type``.
+    ``MSG: pkg/Type``; the package's own types from that store's output bundled with the package
+    (:func:`wt_drivetrain.cdr.msgdefs`).
     """
-    from rosbags.typesys import Stores, get_typestore
+    from . import cdr
 
-    text, _ = get_typestore(Stores.ROS2_JAZZY).generate_msgdef(msg_type, ros_version=2)
+    own = cdr.msgdefs().get(msg_type)
+    if own is not None:
+        return own
+    text, _ = cdr.jazzy_store().generate_msgdef(msg_type, ros_version=2)
     return text
