@@ -15,8 +15,6 @@ import sys
 import time
 import traceback
 
-from ..params import ConfigError
-
 
 class UsageError(Exception):
     """A command-line value is invalid (exit code 2)."""
@@ -88,6 +86,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _main(argv: list[str]) -> int:
+    # imported here, not with this module: ``wt-drivetrain launch`` starts its node zygote first (main)
+    from ..params import ConfigError
+
     debug = "--debug" in argv
     argv = [a for a in argv if a != "--debug"]
     parser = build_parser()
