@@ -22,6 +22,8 @@ graph; after the go the node takes it only if the config it got from its ROS par
 """
 from __future__ import annotations
 
+import contextlib
+
 import math
 import warnings
 from dataclasses import dataclass
@@ -284,14 +286,17 @@ def config_from_argv(argv) -> Config | None:
 
 def prepare(kind: str, argv, build) -> bool:
     """Build ``build(config)`` for the config of ``argv`` (:func:`config_from_argv`) and keep it for
-    :func:`take` under ``kind``; False (nothing kept) on any error: the node then reports it as usual."""
-    from .params import config_to_yaml
-
+    :func:`take` under ``kind`` (with the parameter descriptors the node declares after the go);
+    False (nothing kept) on any error: the node then reports it as usual."""
     try:
         config = config_from_argv(argv)
         if config is None:
             return False
-        _PREPARED[kind] = (config_to_yaml(config), build(config))
+        _PREPARED[kind] = (repr(config), build(config))
+        with contextlib.suppress(ImportError):       # rcl_interfaces: only where ROS is installed
+            from .params.ros import config_descriptors
+
+            config_descriptors(config)
         return True
     except Exception:  # noqa: BLE001 - a speculative build; the node builds (and reports) again after the go
         _PREPARED.pop(kind, None)
@@ -299,10 +304,9 @@ def prepare(kind: str, argv, build) -> bool:
 
 
 def take(kind: str, config: Config, build):
-    """The set-up :func:`prepare` built for ``kind`` if its config equals ``config``, else ``build(config)``."""
-    from .params import config_to_yaml
-
+    """The set-up :func:`prepare` built for ``kind`` if its config equals ``config`` (the ``repr`` of the
+    frozen dataclass tree: every field, floats exactly), else ``build(config)``."""
     hit = _PREPARED.pop(kind, None)
-    if hit is not None and hit[0] == config_to_yaml(config):
+    if hit is not None and hit[0] == repr(config):
         return hit[1]
     return build(config)

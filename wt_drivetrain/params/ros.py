@@ -128,15 +128,27 @@ def config_rules(cls: type | None = None, where: str = "") -> dict[str, tuple[Ru
     return out
 
 
+#: :func:`config_descriptors` of the last config (the node zygote builds them before it forks the nodes)
+_DESCRIPTORS: dict[str, list] = {}
+
+
 def config_descriptors(config) -> list[tuple[str, Any, Any]]:
-    """(name, value, descriptor) of every physics parameter of ``config`` (all read-only)."""
+    """(name, value, descriptor) of every physics parameter of ``config`` (all read-only).  Kept for the
+    last config (key: its ``repr``, every field exact): a node's start after the launcher's go then
+    declares them without building 126 descriptors again (0.07 s each node, measured with cProfile)."""
     from . import flatten, to_mapping
 
+    key = repr(config)
+    hit = _DESCRIPTORS.get(key)
+    if hit is not None:
+        return hit
     rules = config_rules()
     out = []
     for name, value in flatten(to_mapping(config)).items():
         rule, _tp = rules[name]
         out.append((name, value, descriptor(name, rule, value, read_only=True)))
+    _DESCRIPTORS.clear()
+    _DESCRIPTORS[key] = out
     return out
 
 
