@@ -110,7 +110,8 @@ def _sid(pid: int) -> int:
 @pytest.mark.skipif(not launcher.zygote_enabled({}), reason="Linux only (fork, prctl)")
 def test_zygote_nodes_are_the_launchers_children_in_own_sessions(ros_env, tmp_path):
     """With the zygote (default) every node process is a child of the launcher once started, in a session of
-    its own; the run completes (exit 0) and every node process is gone with the launcher."""
+    its own, named as the node (``top``, ``ps -o comm``); the run completes (exit 0) and every node process
+    is gone with the launcher."""
     wt = str(Path(sys.prefix) / "bin" / "wt-drivetrain")
     proc = subprocess.Popen([wt, "launch", str(REPO / "config" / "paper.yaml"), "--duration", "0.3",
                              "--timeout", "60"], env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
@@ -125,6 +126,8 @@ def test_zygote_nodes_are_the_launchers_children_in_own_sessions(ros_env, tmp_pa
                 for name, pid in pids.items():
                     assert _ppid(pid) == proc.pid, f"{name}: parent {_ppid(pid)}, launcher {proc.pid}"
                     assert _sid(pid) == pid, f"{name}: not in a session of its own"
+                    # forked, so their command line is the launcher's: the process name tells them apart
+                    assert Path(f"/proc/{pid}/comm").read_text().strip() == name[:15], name
                 break
         out = "".join(seen) + proc.communicate(timeout=300)[0]
     finally:
