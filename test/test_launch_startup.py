@@ -192,3 +192,31 @@ def test_early_zygote_is_taken_only_for_the_same_environment(monkeypatch):
     launcher._early = taken                 # not used for a run here: end it as the CLI would
     launcher.discard_early_zygote()
     assert taken["proc"].returncode is not None
+
+
+@pytest.mark.skipif(not launcher.zygote_enabled({}), reason="Linux only (fork, prctl)")
+def test_forked_zygote_handle_reads_both_pipes_times_out_and_resumes():
+    """The early zygote's handle (a fork of the CLI, not a Popen): communicate() collects output and error
+    until both close, raises TimeoutExpired on time and goes on where it stopped; the exit code is the child's."""
+    pipes = [os.pipe() for _ in range(3)]
+    pid = os.fork()
+    if pid == 0:                                   # a stand-in zygote: slow output on both pipes
+        os.dup2(pipes[1][1], 1)
+        os.dup2(pipes[2][1], 2)
+        for pr in pipes:
+            for fd in pr:
+                os.close(fd)
+        os.write(1, b"first\n")
+        time.sleep(1.0)
+        os.write(2, b"trouble\n")
+        os.write(1, b"second\n")
+        os._exit(3)
+    for fd in (pipes[0][0], pipes[1][1], pipes[2][1]):
+        os.close(fd)
+    h = launcher._ForkedZygote(pid, pipes[0][1], pipes[1][0], pipes[2][0])
+    with pytest.raises(subprocess.TimeoutExpired):
+        h.communicate(timeout=0.2)
+    assert h.poll() is None
+    out, err = h.communicate(timeout=60)
+    assert (out, err, h.returncode) == ("first\nsecond\n", "trouble\n", 3)
+    h.kill()                                       # already reaped: nothing to signal

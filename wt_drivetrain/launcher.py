@@ -347,118 +347,6 @@ def start_zygote_early() -> None:
     _early = {"proc": proc, "env": env, "pairs": pairs}
 
 
-class _ForkedZygote:
-    """A ``subprocess.Popen``-like handle (``stdin`` / ``stdout`` / ``stderr`` text pipes, ``poll``, ``wait``,
-    ``kill``, ``communicate``) of the early zygote forked from this process (:func:`_fork_zygote`)."""
-
-    def __init__(self, pid: int, stdin_fd: int, stdout_fd: int, stderr_fd: int):
-        self.pid = pid
-        self.stdin = os.fdopen(stdin_fd, "w", buffering=1)
-        self._fds = {stdout_fd: [], stderr_fd: []}
-        self._out, self._err = stdout_fd, stderr_fd
-        self.returncode: int | None = None
-
-    def poll(self) -> int | None:
-        if self.returncode is None:
-            with contextlib.suppress(ChildProcessError):
-                pid, status = os.waitpid(self.pid, os.WNOHANG)
-                if pid:
-                    self.returncode = os.waitstatus_to_exitcode(status)
-        return self.returncode
-
-    def wait(self, timeout: float | None = None) -> int:
-        deadline = None if timeout is None else time.monotonic() + timeout
-        while self.poll() is None:
-            if deadline is not None and time.monotonic() > deadline:
-                raise subprocess.TimeoutExpired("zygote", timeout)
-            time.sleep(0.005)
-        return self.returncode
-
-    def kill(self) -> None:
-        if self.poll() is None:
-            with contextlib.suppress(ProcessLookupError):
-                os.kill(self.pid, signal.SIGKILL)
-
-    def communicate(self, timeout: float | None = None) -> tuple[str, str]:
-        """Everything the zygote writes on its output and error pipes until it closes them, and its exit."""
-        import selectors
-
-        deadline = None if timeout is None else time.monotonic() + timeout
-        if self.stdin is not None:
-            with contextlib.suppress(OSError):
-                self.stdin.close()
-            self.stdin = None
-        with selectors.DefaultSelector() as sel:
-            for fd in self._fds:
-                if fd >= 0:
-                    sel.register(fd, selectors.EVENT_READ)
-            while sel.get_map():
-                left = None if deadline is None else deadline - time.monotonic()
-                if left is not None and left <= 0:
-                    raise subprocess.TimeoutExpired("zygote", timeout)
-                for key, _ev in sel.select(left):
-                    data = os.read(key.fd, 65536)
-                    if data:
-                        self._fds[key.fd].append(data)
-                    else:
-                        sel.unregister(key.fd)
-                        os.close(key.fd)
-        self.wait(None if deadline is None else max(0.0, deadline - time.monotonic()) + 5.0)
-        out = b"".join(self._fds.pop(self._out, [])).decode(errors="replace")
-        err = b"".join(self._fds.pop(self._err, [])).decode(errors="replace")
-        self._fds = {-1: [], -2: []}                     # read once, as Popen's
-        self._out, self._err = -1, -2
-        return out, err
-
-
-def _fork_zygote(env: dict[str, str], close: list[int]) -> _ForkedZygote:
-    """Fork this process (the CLI, before its parser, checks or any thread) as the early zygote: it needs
-    no interpreter start or second import of this module (0.18 s of the start-up's critical path, measured).
-    The child gets a new session and SIGTERM when this process dies (as :func:`_child_setup`), its spec
-    pipe on fd 0, output and error pipes on fds 1 and 2, the node environment, and runs
-    :func:`_zygote_main` (early); ``close``: this process's ends of the node pipes."""
-    import io
-
-    pipes = [os.pipe() for _ in range(3)]           # spec (stdin), output, error
-    sys.stdout.flush()
-    sys.stderr.flush()
-    parent = os.getpid()
-    pid = os.fork()
-    if pid == 0:                                    # the zygote
-        code = 1
-        try:
-            os.setsid()
-            if _PRCTL is not None:
-                _PRCTL(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
-                if os.getppid() != parent:
-                    os._exit(128 + int(signal.SIGTERM))
-            os.dup2(pipes[0][0], 0)
-            os.dup2(pipes[1][1], 1)
-            os.dup2(pipes[2][1], 2)
-            for fd in [fd for pr in pipes for fd in pr] + list(close):
-                os.close(fd)
-            os.environ.clear()
-            os.environ.update(env)
-            _set_process_name("wt_zygote")
-            sys.stdin = io.TextIOWrapper(io.FileIO(0, "r", closefd=False), line_buffering=True)
-            sys.stdout = io.TextIOWrapper(io.FileIO(1, "w", closefd=False), line_buffering=True, write_through=True)
-            sys.stderr = io.TextIOWrapper(io.FileIO(2, "w", closefd=False), line_buffering=True, write_through=True)
-            code = _zygote_main(early=True)
-        except SystemExit as exc:
-            code = exc.code if isinstance(exc.code, int) else 1
-        except BaseException:  # noqa: BLE001 - reported on the zygote's error pipe, never back into the CLI
-            import traceback
-
-            traceback.print_exc()
-        finally:
-            with contextlib.suppress(Exception):
-                sys.stdout.flush()
-                sys.stderr.flush()
-            os._exit(int(code or 0))
-    os.close(pipes[0][0])
-    os.close(pipes[1][1])
-    os.close(pipes[2][1])
-    return _ForkedZygote(pid, pipes[0][1], pipes[1][0], pipes[2][0])
 
 
 def discard_early_zygote() -> None:
@@ -529,6 +417,99 @@ class _Forked:
 
     def kill(self) -> None:
         self.send_signal(signal.SIGKILL)
+
+
+class _ForkedZygote(_Forked):
+    """:class:`_Forked` (``poll``, ``wait``, ``kill``) with a text ``stdin`` and ``communicate`` over its
+    output and error pipes: the handle of the early zygote forked from this process (:func:`_fork_zygote`)."""
+
+    def __init__(self, pid: int, stdin_fd: int, stdout_fd: int, stderr_fd: int):  # noqa: D107
+        self.pid = pid
+        self.stdin = os.fdopen(stdin_fd, "w", buffering=1)
+        self._out, self._err = stdout_fd, stderr_fd
+        self._data: dict[int, list[bytes]] = {stdout_fd: [], stderr_fd: []}
+        self._open = {stdout_fd, stderr_fd}              # read until EOF, then closed
+        self.returncode: int | None = None
+
+    def communicate(self, timeout: float | None = None) -> tuple[str, str]:
+        """Everything the zygote writes on its output and error pipes until it closes them, and its exit
+        (``subprocess.TimeoutExpired`` after ``timeout`` s; a later call goes on where this one stopped)."""
+        import selectors
+
+        deadline = None if timeout is None else time.monotonic() + timeout
+        if self.stdin is not None:
+            with contextlib.suppress(OSError):
+                self.stdin.close()
+            self.stdin = None
+        with selectors.DefaultSelector() as sel:
+            for fd in self._open:
+                sel.register(fd, selectors.EVENT_READ)
+            while self._open:
+                left = None if deadline is None else deadline - time.monotonic()
+                if left is not None and left <= 0:
+                    raise subprocess.TimeoutExpired("zygote", timeout)
+                for key, _ev in sel.select(left):
+                    data = os.read(key.fd, 65536)
+                    if data:
+                        self._data[key.fd].append(data)
+                    else:
+                        sel.unregister(key.fd)
+                        os.close(key.fd)
+                        self._open.discard(key.fd)
+        self.wait(None if deadline is None else max(0.0, deadline - time.monotonic()) + 5.0)
+        out, err = (b"".join(self._data[fd]).decode(errors="replace") for fd in (self._out, self._err))
+        self._data = {self._out: [], self._err: []}      # read once, as Popen's
+        return out, err
+
+
+def _fork_zygote(env: dict[str, str], close: list[int]) -> _ForkedZygote:
+    """Fork this process (the CLI, before its parser, checks or any thread) as the early zygote: it needs
+    no interpreter start or second import of this module (0.18 s of the start-up's critical path, measured).
+    The child gets a new session and SIGTERM when this process dies (as :func:`_child_setup`), its spec
+    pipe on fd 0, output and error pipes on fds 1 and 2, the node environment, and runs
+    :func:`_zygote_main` (early); ``close``: this process's ends of the node pipes."""
+    import io
+
+    pipes = [os.pipe() for _ in range(3)]           # spec (stdin), output, error
+    sys.stdout.flush()
+    sys.stderr.flush()
+    parent = os.getpid()
+    pid = os.fork()
+    if pid == 0:                                    # the zygote
+        code = 1
+        try:
+            os.setsid()
+            if _PRCTL is not None:
+                _PRCTL(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+                if os.getppid() != parent:
+                    os._exit(128 + int(signal.SIGTERM))
+            os.dup2(pipes[0][0], 0)
+            os.dup2(pipes[1][1], 1)
+            os.dup2(pipes[2][1], 2)
+            for fd in [fd for pr in pipes for fd in pr] + list(close):
+                os.close(fd)
+            os.environ.clear()
+            os.environ.update(env)
+            _set_process_name("wt_zygote")
+            sys.stdin = io.TextIOWrapper(io.FileIO(0, "r", closefd=False), line_buffering=True)
+            sys.stdout = io.TextIOWrapper(io.FileIO(1, "w", closefd=False), line_buffering=True, write_through=True)
+            sys.stderr = io.TextIOWrapper(io.FileIO(2, "w", closefd=False), line_buffering=True, write_through=True)
+            code = _zygote_main(early=True)
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else 1
+        except BaseException:  # noqa: BLE001 - reported on the zygote's error pipe, never back into the CLI
+            import traceback
+
+            traceback.print_exc()
+        finally:
+            with contextlib.suppress(Exception):
+                sys.stdout.flush()
+                sys.stderr.flush()
+            os._exit(int(code or 0))
+    os.close(pipes[0][0])
+    os.close(pipes[1][1])
+    os.close(pipes[2][1])
+    return _ForkedZygote(pid, pipes[0][1], pipes[1][0], pipes[2][0])
 
 
 def zygote_enabled(env: dict[str, str]) -> bool:
