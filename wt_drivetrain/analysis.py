@@ -381,7 +381,7 @@ def analyze_bag(path: str | Path, config=None, n_peaks: int = 5, skip_s: float =
     into a :class:`StreamingSummary` (memory flat in the run length), equal to
     ``summarize_streamed(load_run(path, lean=True), ...)``; bags that cannot be joined in one pass are read
     whole (:func:`load_run`)."""
-    from .coupling.solver import ThreadedSink
+    from .coupling.threaded import ThreadedSink
 
     report = bags.ReadReport(Path(path))
     s = StreamingSummary(config, n_peaks=n_peaks, skip_s=skip_s)
