@@ -9,10 +9,9 @@ frequency falls on a bin shows a peak of height ``A`` (units of the signal).  De
 """
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import lru_cache, wraps
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Mapping
 
@@ -35,7 +34,7 @@ def _one_blas_thread(fn):
     10.7 -> 8.5 s wall and 17.5 -> 12.4 s CPU.  It also makes the summary independent of the machine's BLAS
     thread count (a threaded matrix product sums in another order: last-bit differences)."""
 
-    @functools.wraps(fn)
+    @wraps(fn)
     def wrapper(*args, **kwargs):
         with _blas_controller().limit(limits=1, user_api="blas"):
             return fn(*args, **kwargs)

@@ -26,14 +26,16 @@ from typing import Any, Iterable
 
 import numpy as np
 
+from . import schema
+
 #: numpy dtype of a ROS base type (little-endian CDR); types not listed are not fixed-layout leaves
 _DTYPES = {"float64": "<f8", "float32": "<f4", "int64": "<i8", "uint64": "<u8", "int32": "<i4",
            "uint32": "<u4"}
 
 
 #: the package's own message types (wt_drivetrain/data/msgdefs.json holds their Jazzy definitions)
-OWN_TYPES = ("sensor_msgs/msg/JointState", "geometry_msgs/msg/WrenchStamped", "geometry_msgs/msg/Vector3Stamped",
-             "rosgraph_msgs/msg/Clock", "diagnostic_msgs/msg/DiagnosticArray", "std_msgs/msg/Header")
+OWN_TYPES = (schema.JOINT_STATE, schema.WRENCH_STAMPED, schema.VECTOR3_STAMPED, schema.CLOCK,
+             schema.DIAGNOSTIC_ARRAY, schema.HEADER)
 
 
 @lru_cache(maxsize=1)

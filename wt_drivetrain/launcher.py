@@ -465,7 +465,7 @@ class _ForkedZygote(_Forked):
 def _fork_zygote(env: dict[str, str], close: list[int]) -> _ForkedZygote:
     """Fork this process (the CLI, before its parser, checks or any thread) as the early zygote: it needs
     no interpreter start or second import of this module (0.18 s of the start-up's critical path, measured).
-    The child gets a new session and SIGTERM when this process dies (as :func:`_child_setup`), its spec
+    The child gets a new session and SIGTERM when this process dies (:func:`_child_setup`), its spec
     pipe on fd 0, output and error pipes on fds 1 and 2, the node environment, and runs
     :func:`_zygote_main` (early); ``close``: this process's ends of the node pipes."""
     import io
@@ -478,11 +478,7 @@ def _fork_zygote(env: dict[str, str], close: list[int]) -> _ForkedZygote:
     if pid == 0:                                    # the zygote
         code = 1
         try:
-            os.setsid()
-            if _PRCTL is not None:
-                _PRCTL(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
-                if os.getppid() != parent:
-                    os._exit(128 + int(signal.SIGTERM))
+            _child_setup(parent)()
             os.dup2(pipes[0][0], 0)
             os.dup2(pipes[1][1], 1)
             os.dup2(pipes[2][1], 2)

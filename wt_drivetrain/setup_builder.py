@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .params import Config, ConfigError
+from .params import Config, ConfigError, config_key
 
 #: [rad/s] per rpm
 RPM = 2.0 * math.pi / 60.0
@@ -292,7 +292,7 @@ def prepare(kind: str, argv, build) -> bool:
         config = config_from_argv(argv)
         if config is None:
             return False
-        _PREPARED[kind] = (repr(config), build(config))
+        _PREPARED[kind] = (config_key(config), build(config))
         with contextlib.suppress(ImportError):       # rcl_interfaces: only where ROS is installed
             from .params.ros import config_descriptors
 
@@ -304,9 +304,9 @@ def prepare(kind: str, argv, build) -> bool:
 
 
 def take(kind: str, config: Config, build):
-    """The set-up :func:`prepare` built for ``kind`` if its config equals ``config`` (the ``repr`` of the
-    frozen dataclass tree: every field, floats exactly), else ``build(config)``."""
+    """The set-up :func:`prepare` built for ``kind`` if its config equals ``config``
+    (:func:`~wt_drivetrain.params.config_key`), else ``build(config)``."""
     hit = _PREPARED.pop(kind, None)
-    if hit is not None and hit[0] == repr(config):
+    if hit is not None and hit[0] == config_key(config):
         return hit[1]
     return build(config)

@@ -12,13 +12,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from rosbags.typesys import Stores, get_typestore
-
-from wt_drivetrain.cdr import OWN_TYPES
+from wt_drivetrain.cdr import OWN_TYPES, jazzy_store
 
 
 def definitions() -> dict[str, str]:
-    ts = get_typestore(Stores.ROS2_JAZZY)
+    ts = jazzy_store()
     return {t: ts.generate_msgdef(t, ros_version=2)[0] for t in OWN_TYPES}
 
 

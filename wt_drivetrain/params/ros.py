@@ -134,11 +134,11 @@ _DESCRIPTORS: dict[str, list] = {}
 
 def config_descriptors(config) -> list[tuple[str, Any, Any]]:
     """(name, value, descriptor) of every physics parameter of ``config`` (all read-only).  Kept for the
-    last config (key: its ``repr``, every field exact): a node's start after the launcher's go then
+    last config (:func:`~wt_drivetrain.params.config_key`): a node's start after the launcher's go then
     declares them without building 126 descriptors again (0.07 s each node, measured with cProfile)."""
-    from . import flatten, to_mapping
+    from . import config_key, flatten, to_mapping
 
-    key = repr(config)
+    key = config_key(config)
     hit = _DESCRIPTORS.get(key)
     if hit is not None:
         return hit
