@@ -183,9 +183,12 @@ class ResponderNode(WtNode):
         return out
 
     def run(self) -> int:
-        readers = self.readers()
+        # in both modes: the answer to the drivetrain's first state is required (lockstep: every one; real
+        # time: the first torques start the run), and a reliable volatile writer sends nothing to a reader
+        # it has not matched yet (seen in real time: the generator's first torque lost, the drivetrain waited
+        # its timeout); the drivetrain waits for its own readers the same way
+        self.wait_for_readers(self.readers())
         if self.mode == "lockstep":
-            self.wait_for_readers(readers)
             command = getattr(self, "command", None)
             if command is not None and command.required and getattr(self, "command_sub", None) is not None:
                 self.wait_for_writers([(self.command_sub, self.controller_node or "the external controller")])
