@@ -346,3 +346,114 @@ def test_summary_does_not_depend_on_the_blas_thread_count():
         out.append(p.stdout)
     assert out[0] == out[1]
     assert '"rotor_orders"' in out[0] and '"spectral_method": "Welch' in out[0]
+
+
+def _generating_config():
+    import warnings
+
+    from test.conftest import PAPER_YAML
+    from wt_drivetrain.params import load_config
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return load_config([PAPER_YAML, PAPER_YAML.parent / "generating.yaml"])
+
+
+def _gone(pid: int) -> bool:
+    """True if process ``pid`` has exited (absent, or a zombie nobody reaped yet)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] in ("Z", "X")
+    except FileNotFoundError:
+        return True
+
+
+def test_coupled_prefetch_answers_what_the_in_process_linearisation_does():
+    """The forked helper's coupled modes (configured point, another wind, a wind without a steady point:
+    the uncoupled fallback) and gear-mesh frequencies are the in-process ones, bit for bit; the helper
+    is reaped once it has answered."""
+    import os
+
+    from wt_drivetrain.linear.modes import mesh_frequencies
+
+    cfg = _generating_config()
+    for wind in (None, 9.0, 60.0):
+        pre = analysis.CoupledPrefetch(cfg)
+        pid = pre.pid
+        assert pid is not None and pid != os.getpid()
+        got = pre.result(wind)
+        assert repr(got) == repr(analysis.coupled_modes(cfg, wind)), wind
+        assert pre.pid is None and _gone(pid)
+    assert "uncoupled" in got[3]                      # 60 m/s took the fallback branch
+    for hub_hz in (0.3, 0.3171):
+        assert {k: c * hub_hz for k, c in pre.mesh_per_hz.items()} == mesh_frequencies(cfg.drivetrain, hub_hz)
+
+
+def test_analyze_bag_with_and_without_the_prefetch_helper_gives_the_same_summary(tmp_path, monkeypatch):
+    """analyze_bag with its helper process, and with none (a caller with threads cannot fork): the same
+    summary; no helper outlives the call, also when the bag fails to read."""
+    import json
+    import threading
+
+    from wt_drivetrain.coupling.solver import McapSink, Simulation
+
+    cfg = _generating_config()
+    p = tmp_path / "run.mcap"
+    Simulation(cfg, 2.0).run(sink=McapSink(p), keep=False)
+    pids = []
+    real = analysis.CoupledPrefetch
+
+    class Spy(real):
+        def __init__(self, config):
+            super().__init__(config)
+            pids.append(self.pid)
+
+    monkeypatch.setattr(analysis, "CoupledPrefetch", Spy)
+    with_helper, _ = analysis.analyze_bag(p, cfg)
+    assert pids and pids[0] is not None and _gone(pids[0])
+    stop = threading.Event()
+    t = threading.Thread(target=stop.wait)
+    t.start()
+    try:
+        without, _ = analysis.analyze_bag(p, cfg)      # a second thread: no fork, computed in-process
+    finally:
+        stop.set()
+        t.join()
+    assert pids[1] is None
+    assert json.dumps(with_helper, sort_keys=True, default=str) == json.dumps(without, sort_keys=True, default=str)
+    assert with_helper["coupled_modes"] and with_helper["coupled_modes_note"].startswith("coupled modes at wind")
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(p.read_bytes()[:200])
+    with pytest.raises(Exception):
+        analysis.analyze_bag(bad, cfg)
+    assert len(pids) == 3 and pids[2] is not None and _gone(pids[2])
+
+
+def test_coupled_prefetch_helper_dies_with_its_parent(tmp_path):
+    """SIGKILL of the process that started the helper ends the helper too (nothing outlives the run)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = ("import time, test.test_analysis as t\n"
+              "from wt_drivetrain.analysis import CoupledPrefetch\n"
+              "p = CoupledPrefetch(t._generating_config())\n"
+              "print(p.pid, flush=True)\n"
+              "time.sleep(120)\n")
+    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True, cwd=repo,
+                            env={**os.environ, "PYTHONPATH": repo + os.pathsep + os.environ.get("PYTHONPATH", "")})
+    try:
+        pid = int(proc.stdout.readline())
+        assert not _gone(pid)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(30)
+        deadline = time.monotonic() + 30
+        while not _gone(pid) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert _gone(pid)
+    finally:
+        proc.kill()
+        proc.wait()

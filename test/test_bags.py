@@ -442,3 +442,85 @@ def test_one_pass_reader_counts_gaps_duplicates_and_nan_as_the_whole_file_reader
     assert len(blocks) > 5
     _runs_equal(_concat_runs(blocks), whole)
     assert rep.flagged == fl
+
+
+def _periodic_block(tmp_path):
+    """A chunk group of a streamed bag (steps of one record pattern) and the joint-state layout."""
+    from wt_drivetrain import cdr
+    from wt_drivetrain.coupling.solver import McapSink
+
+    p = tmp_path / "steps.mcap"
+    _sim(0.5).run(sink=McapSink(p), keep=False)
+    with bags.McapFile(p) as mf:
+        blk = next(mf.blocks(bags.ReadReport(p)))
+        js = next(c for c, (t, _) in mf.channels.items() if t == schema.topic_name("joint_states"))
+    k = blk.period[2].index(js)
+    s, n = int(blk.data_start[k]), int(blk.data_len[k])
+    lay = cdr.Layout(schema.JOINT_STATE, cdr.to_dict(cdr.decode(schema.JOINT_STATE, blk.buf[s:s + n].tobytes())))
+    return p, blk, k, lay
+
+
+def _both_paths(buf, k, lay):
+    """extract() of pattern column ``k`` by the strided numpy path and by the compiled per-message pass."""
+    import dataclasses
+
+    blk = bags._periodic(buf)
+    assert blk is not None
+    K = len(blk.period[2])
+    sel = np.arange(k, len(blk.cid), K)
+    fast = blk.extract(sel, lay, ["position", "velocity", "effort"], k)
+    slow = dataclasses.replace(blk, period=None).extract(sel, lay, ["position", "velocity", "effort"])
+    for a, b in zip(fast[:2], slow[:2]):
+        assert a.dtype == b.dtype and np.array_equal(a, b)
+    for f in fast[2]:
+        assert np.array_equal(fast[2][f], slow[2][f]), f
+    return fast[0]
+
+
+def test_periodic_chunks_are_read_without_a_scan_and_equal_the_scan(tmp_path, monkeypatch):
+    """The solver's chunks (whole steps of one record pattern) are read as strided views: every field,
+    stamp and count the same as the compiled per-message scan's."""
+    p, blk, _, _ = _periodic_block(tmp_path)
+    assert blk.period is not None and blk.period[0] == int(blk.data_start[len(blk.period[2])] - blk.data_start[0])
+    fields = {schema.topic_name(k): f for k, f in
+              {"joint_states": ["position", "velocity", "effort"], "loads": ["effort"],
+               "aero_wrench": ["wrench.torque.x", "wrench.force.x"], "wind": ["vector.x"]}.items()}
+    fast_rep, slow_rep = bags.ReadReport(p), bags.ReadReport(p)
+    fast = bags.read_topics(p, fields, fast_rep)
+    monkeypatch.setattr(bags, "_periodic", lambda buf, sizes=(): None)
+    slow = bags.read_topics(p, fields, slow_rep)
+    assert set(fast) == set(slow) == set(fields)
+    for t in fields:
+        assert len(fast[t].stamps_ns) == 501
+        assert np.array_equal(fast[t].stamps_ns, slow[t].stamps_ns)
+        for f in fields[t]:
+            assert np.array_equal(fast[t].values[f], slow[t].values[f]), (t, f)
+    assert fast_rep.counts == slow_rep.counts and fast_rep.flagged == slow_rep.flagged == {}
+
+
+def test_periodic_reader_checks_every_record_head_and_constant_byte(tmp_path):
+    """A step whose record heads differ (length, channel) or a cut buffer is not taken as periodic (the
+    scan reads it); a message whose constant bytes differ (frame_id, joint name) fails the layout check
+    in that row only, as in the compiled pass; unaligned buffers take the copying path, same results."""
+    _, blk, k, lay = _periodic_block(tmp_path)
+    buf = blk.buf.copy()
+    S, cols, _ = blk.period
+    assert _both_paths(buf, k, lay).all()
+    at = cols[k] + 31                                  # joint-state message of step 0
+    const = np.flatnonzero(lay.const)
+    frame, name = int(const[const >= 16][0]), int(const[len(const) // 2])
+    bad = buf.copy()
+    bad[5 * S + at + frame] ^= 0x20                    # step 5: other frame_id (same length)
+    bad[7 * S + at + name] ^= 0x01                     # step 7: other joint name
+    ok = _both_paths(bad, k, lay)
+    assert np.flatnonzero(~ok).tolist() == [5, 7]
+    unaligned = np.frombuffer(b"\0" + bad.tobytes(), np.uint8)[1:]
+    assert unaligned.ctypes.data % 8
+    assert np.array_equal(_both_paths(unaligned, k, lay), ok)
+    for off, delta in ((3 * S + cols[k] + 1, 1), (3 * S + cols[k] + 9, 1)):      # a length, a channel id
+        other = buf.copy()
+        other[off] ^= delta
+        assert bags._periodic(other) is None
+    assert bags._periodic(buf[:-1]) is None
+    assert bags._periodic(buf, [S + 1, len(buf) - S - 1]) is None               # a chunk cut mid-step
+    assert bags._periodic(buf, [S, len(buf) - S]) is not None

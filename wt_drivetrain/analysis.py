@@ -384,19 +384,25 @@ def analyze_bag(path: str | Path, config=None, n_peaks: int = 5, skip_s: float =
 
     report = bags.ReadReport(Path(path))
     s = StreamingSummary(config, n_peaks=n_peaks, skip_s=skip_s)
-    # the summary in a thread of its own beside the reader (numpy, zstd and the reader's kernels release
-    # the GIL); the blocks reach it in order, at most 2 queued (memory stays flat)
-    sink = ThreadedSink(_AddTo(s), depth=2, name="summary")
+    # the coupled modes' imports and kernel loads in a helper process while the bag is read
+    s.prefetch = CoupledPrefetch(config) if config is not None else None
     try:
+        # the summary in a thread of its own beside the reader (numpy, zstd and the reader's kernels
+        # release the GIL); the blocks reach it in order, at most 2 queued (memory stays flat)
+        sink = ThreadedSink(_AddTo(s), depth=2, name="summary")
         try:
-            for blk in stream_run(path, lean=True, report=report):
-                sink.write(blk)
-        finally:
-            sink.close()
-    except _NotStreamable:
-        data = load_run(path, lean=True)
-        return summarize_streamed(data, config, n_peaks=n_peaks, skip_s=skip_s), data.report
-    return s.result(report=report), report
+            try:
+                for blk in stream_run(path, lean=True, report=report):
+                    sink.write(blk)
+            finally:
+                sink.close()
+        except _NotStreamable:
+            data = load_run(path, lean=True)
+            return summarize_streamed(data, config, n_peaks=n_peaks, skip_s=skip_s), data.report
+        return s.result(report=report), report
+    finally:
+        if s.prefetch is not None:
+            s.prefetch.close()
 
 
 # ------------------------------------------------------------------------------------------------
@@ -717,14 +723,16 @@ def _welch_segments(x: np.ndarray, nper: int) -> np.ndarray:
 
 def excitation_frequencies(rotor_speed_hz: float, n_blades: int, grid_hz: float | None = None,
                            slip: float | None = None, electrical_min_hz: float = 5.0,
-                           drivetrain=None) -> dict[str, float]:
+                           drivetrain=None, mesh_per_hz: Mapping[str, float] | None = None) -> dict[str, float]:
     """Rotor harmonics 1P, 2P, nP (blade passing), 2nP, the gear-mesh frequencies (with ``drivetrain`` =
     DrivetrainParams; assumed tooth counts, :func:`wt_drivetrain.linear.modes.tooth_counts`) and the
     generator's electrical lines [Hz].
 
     Electrical lines (supply f, 2f, slip s·f, 2 s·f, rotor (1-s)·f) are listed only from
     ``electrical_min_hz`` up: a generating machine's slip frequency is a fraction of a hertz and would
-    otherwise take the label of the rotor harmonics it sits among.
+    otherwise take the label of the rotor harmonics it sits among.  ``mesh_per_hz``: the gear-mesh
+    frequencies at 1 Hz of rotor speed (``mesh_frequencies(drivetrain, 1.0)``, e.g. from a
+    :class:`CoupledPrefetch`), used instead of ``drivetrain`` (the same values: they are linear in the speed).
     """
     ref = {"1P": rotor_speed_hz, "2P": 2 * rotor_speed_hz, f"{n_blades}P": n_blades * rotor_speed_hz,
            f"{2 * n_blades}P": 2 * n_blades * rotor_speed_hz}
@@ -734,25 +742,39 @@ def excitation_frequencies(rotor_speed_hz: float, n_blades: int, grid_hz: float 
             lines.update({"s f_grid": abs(slip) * grid_hz, "2 s f_grid": 2 * abs(slip) * grid_hz,
                           "(1-s) f_grid": abs(1 - slip) * grid_hz})
         ref.update({k: v for k, v in lines.items() if v >= electrical_min_hz})
-    if drivetrain is not None:
+    if mesh_per_hz is not None:
+        ref.update({k: c * rotor_speed_hz for k, c in mesh_per_hz.items()})
+    elif drivetrain is not None:
         from .linear.modes import mesh_frequencies
 
         ref.update(mesh_frequencies(drivetrain, rotor_speed_hz))
     return ref
 
 
-def coupled_references(run: "RunData", config, keep: np.ndarray) -> tuple[dict, dict, list, str]:
+def coupled_references(run: "RunData", config, keep: np.ndarray, prefetch: "CoupledPrefetch | None" = None
+                       ) -> tuple[dict, dict, list, str]:
     """({name: f [Hz]}, {name: zeta}, [mode dicts], note) of the coupled modes at the run's own operating
     point: the linearisation (:func:`wt_drivetrain.linear.linearize`) at the run's mean wind (kinematic
     variant) or the configured point (paper variant); the uncoupled drive-train modes when the coupled model
-    has no steady point (noted).  Oscillating modes are numbered 'mode 1', 'mode 2', ... by frequency."""
+    has no steady point (noted).  Oscillating modes are numbered 'mode 1', 'mode 2', ... by frequency.
+    ``prefetch``: a :class:`CoupledPrefetch` of ``config`` that computes them (the same values)."""
+    wind = None
+    if run.wind is not None and config.drivetrain.model == "kinematic" and config.controller.kind in ("none", "reference"):
+        wind = float(np.mean(run.wind[keep]))
+    if prefetch is not None:
+        got = prefetch.result(wind)
+        if got is not None:
+            return got
+    return coupled_modes(config, wind)
+
+
+@_one_blas_thread
+def coupled_modes(config, wind: float | None) -> tuple[dict, dict, list, str]:
+    """:func:`coupled_references` at the wind ``wind`` [m/s] (None: the configured operating point)."""
     import warnings
 
     from .params import ConfigError
 
-    wind = None
-    if run.wind is not None and config.drivetrain.model == "kinematic" and config.controller.kind in ("none", "reference"):
-        wind = float(np.mean(run.wind[keep]))
     try:
         from .linear import linearize
 
@@ -778,6 +800,135 @@ def coupled_references(run: "RunData", config, keep: np.ndarray) -> tuple[dict, 
         return refs, {}, [{"name": k, "frequency_hz": v, "label": "uncoupled drive-train mode"}
                           for k, v in refs.items()], f"uncoupled drive-train modes (no coupled steady point: {exc})"
 
+
+
+class CoupledPrefetch:
+    """:func:`coupled_modes` of ``config`` (and its gear-mesh frequencies per hertz of rotor speed,
+    ``mesh_per_hz``) in a forked helper process, started before a bag is read: the
+    helper imports the linearisation and loads its numba kernels (about 1.5 s of imports and cache loads
+    for 0.02 s of arithmetic) and linearises at the configured point while the reader and the summary
+    run, then waits for the run's mean wind and answers (:meth:`result`).  A process, not a thread: the
+    imports hold the GIL, and a thread doing them slowed the reader as much as it saved (measured).
+
+    Only where ``os.fork`` exists and the caller has one thread (forking a threaded process is unsafe);
+    otherwise, or if the helper fails, :meth:`result` is None and the caller computes in-process.  The
+    helper ignores SIGINT (the caller's Ctrl-C ends it), dies with its parent (PR_SET_PDEATHSIG) and is
+    killed and reaped by :meth:`close`; it never writes to the terminal."""
+
+    def __init__(self, config):
+        import os
+        import threading
+
+        self.pid = None
+        self.mesh_per_hz = None     # mesh_frequencies(config.drivetrain, 1.0), with the result
+        if not hasattr(os, "fork") or threading.active_count() != 1:
+            return
+        to_child, self._w = os.pipe()
+        self._r, from_child = os.pipe()
+        parent = os.getpid()
+        pid = os.fork()
+        if pid == 0:                                    # the helper
+            code = 1
+            try:
+                os.close(self._w)
+                os.close(self._r)
+                code = _prefetch_child(config, to_child, from_child, parent)
+            finally:
+                os._exit(code)
+        os.close(to_child)
+        os.close(from_child)
+        self.pid = pid
+
+    def result(self, wind: float | None):
+        """The helper's :func:`coupled_modes` ``(config, wind)``, or None (no helper, or it failed)."""
+        import os
+        import pickle
+
+        if self.pid is None:
+            return None
+        got = None
+        try:
+            os.write(self._w, pickle.dumps(wind))
+            os.close(self._w)
+            self._w = None
+            chunks = []
+            while True:
+                b = os.read(self._r, 1 << 16)
+                if not b:
+                    break
+                chunks.append(b)
+            if chunks:
+                got, self.mesh_per_hz = pickle.loads(b"".join(chunks))
+        except (OSError, pickle.UnpicklingError, EOFError, TypeError, ValueError):
+            got = None
+        finally:
+            self.close()
+        return got
+
+    def close(self) -> None:
+        """Kill and reap the helper (if still running); close the pipes."""
+        import os
+        import signal
+
+        for fd in (getattr(self, "_w", None), getattr(self, "_r", None)):
+            if fd is not None:
+                try:
+                    os.close(fd)
+                except OSError:
+                    pass
+        self._w = self._r = None
+        if self.pid is not None:
+            try:
+                os.kill(self.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            try:
+                os.waitpid(self.pid, 0)
+            except ChildProcessError:
+                pass
+            self.pid = None
+
+
+def _prefetch_child(config, rfd: int, wfd: int, parent: int) -> int:
+    """The :class:`CoupledPrefetch` helper's work (in the forked process); returns its exit code."""
+    import os
+    import pickle
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).prctl(1, int(signal.SIGKILL), 0, 0, 0)     # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent:                       # the caller is gone already
+        return 0
+    devnull = os.open(os.devnull, os.O_WRONLY)      # nothing of the helper reaches the terminal
+    os.dup2(devnull, 1)
+    os.dup2(devnull, 2)
+    try:
+        coupled_modes(config, None)                  # imports, kernel caches, and the paper variant's answer
+    except Exception:  # noqa: BLE001 - the real call below reports (or the caller computes in-process)
+        pass
+    data = b""
+    while True:
+        b = os.read(rfd, 1 << 16)
+        if not b:
+            break
+        data += b
+    if not data:
+        return 0
+    try:
+        from .linear.modes import mesh_frequencies
+
+        out = pickle.dumps((coupled_modes(config, pickle.loads(data)), mesh_frequencies(config.drivetrain, 1.0)))
+    except Exception:  # noqa: BLE001 - the caller computes in-process and reports
+        return 1
+    view = memoryview(out)
+    while view:
+        view = view[os.write(wfd, view):]
+    return 0
 
 
 # ------------------------------------------------------------------------------------------------
@@ -872,9 +1023,11 @@ def _resonance_entries(tp: dict, refs: dict, tol: float, duration: float, dampin
 
 
 @_one_blas_thread
-def summarize(run: RunData, config=None, n_peaks: int = 5, skip_s: float = 0.0) -> dict:
+def summarize(run: RunData, config=None, n_peaks: int = 5, skip_s: float = 0.0,
+              prefetch: CoupledPrefetch | None = None) -> dict:
     """JSON-ready summary: speeds, shaft torques (mean, peak, DAF), LSS DEL, spectral peaks per DOF,
-    labelled with the modal and excitation frequencies when ``config`` is given."""
+    labelled with the modal and excitation frequencies when ``config`` is given (``prefetch``: see
+    :func:`coupled_references`)."""
     t = run.t
     keep = t >= t[0] + skip_s
     if not (math.isfinite(skip_s) and skip_s >= 0) or int(np.count_nonzero(keep)) < 16:
@@ -903,7 +1056,7 @@ def summarize(run: RunData, config=None, n_peaks: int = 5, skip_s: float = 0.0) 
     refs: dict[str, float] = {}
     damping: dict[str, float] = {}
     if config is not None:
-        refs, damping, coupled, note = coupled_references(run, config, keep)
+        refs, damping, coupled, note = coupled_references(run, config, keep, prefetch)
         out["coupled_modes"] = [m for m in coupled if m["frequency_hz"] <= 1000.0]
         out["coupled_modes_note"] = note
         hub_hz = float(np.mean(run.speed[keep, 0])) / (2 * np.pi)
@@ -912,7 +1065,8 @@ def summarize(run: RunData, config=None, n_peaks: int = 5, skip_s: float = 0.0) 
             slip = float(np.mean(run.electrical[keep, run.electrical_names.index("slip")]))
         grid = config.generator.converter_frequency if getattr(config.generator, "supply", "grid") == "converter" \
             else config.generator.grid_frequency
-        refs.update(excitation_frequencies(hub_hz, config.rotor.n_blades, grid, slip, drivetrain=config.drivetrain))
+        refs.update(excitation_frequencies(hub_hz, config.rotor.n_blades, grid, slip, drivetrain=config.drivetrain,
+                                           mesh_per_hz=prefetch.mesh_per_hz if prefetch is not None else None))
     if keep.sum() >= 8:
         f, A = dof_spectra(run, skip_s)
         df = f[1] - f[0]
@@ -1071,6 +1225,7 @@ class StreamingSummary:
         self.config, self.n_peaks, self.skip_s = config, n_peaks, float(skip_s)
         self.direct_s, self.segment_s = float(direct_s), float(segment_s)
         self.expected_s = expected_s
+        self.prefetch: CoupledPrefetch | None = None     # computes the coupled modes (analyze_bag sets it)
         self._buffer: list[RunData] = []
         self._buffered_s = 0.0
         self._streaming = False
@@ -1108,7 +1263,7 @@ class StreamingSummary:
         if not self._streaming:
             run = _concat_runs(self._buffer)
             run.report = report
-            out = summarize(run, self.config, self.n_peaks, self.skip_s)
+            out = summarize(run, self.config, self.n_peaks, self.skip_s, self.prefetch)
             out["spectral_method"] = "whole run: one FFT per series"
             return out
         return self._finish(report)
@@ -1266,14 +1421,15 @@ class StreamingSummary:
         if config is not None:
             wind = np.array([self.stats["wind"][0] / n]) if "wind" in self.stats else None
             stub = RunData(t=np.zeros(1), dof=self.dof, angle=None, speed=None, net_torque=None, wind=wind)
-            refs, damping, coupled, note = coupled_references(stub, config, np.ones(1, bool))
+            refs, damping, coupled, note = coupled_references(stub, config, np.ones(1, bool), self.prefetch)
             out["coupled_modes"] = [m for m in coupled if m["frequency_hz"] <= 1000.0]
             out["coupled_modes_note"] = note
             hub_hz = self.hub_sum / n / (2 * np.pi)
             slip = self.slip_sum / n if last.electrical is not None and "slip" in last.electrical_names else None
             grid = config.generator.converter_frequency if getattr(config.generator, "supply", "grid") == "converter" \
                 else config.generator.grid_frequency
-            refs.update(excitation_frequencies(hub_hz, config.rotor.n_blades, grid, slip, drivetrain=config.drivetrain))
+            refs.update(excitation_frequencies(hub_hz, config.rotor.n_blades, grid, slip, drivetrain=config.drivetrain,
+                                               mesh_per_hz=self.prefetch.mesh_per_hz if self.prefetch is not None else None))
         f, A = self._amplitude(self.p_ang)
         df = f[1] - f[0]
         tols = reference_tolerances(refs, df, damping)

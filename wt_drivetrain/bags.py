@@ -8,8 +8,11 @@ messages encoded in bulk (:meth:`BagWriter.write_steps`, the in-process solver, 
 (rosbag2_storage_mcap), opens in Foxglove and reads with rosbags.
 
 Reading (:class:`McapFile`, :func:`read_topics`, :func:`iter_raw`, :func:`info`) works a chunk at a
-time, never a Python object per message on the array path: a chunk's records are split by a compiled
-scan and a topic's messages gathered into one byte array and decoded by numpy.  It is tolerant: with
+time, never a Python object per message on the array path.  Chunks of whole steps of one record
+pattern (what :meth:`BagWriter.write_steps` writes) are checked record head by record head and read
+as strided numpy views (:func:`_periodic`, :meth:`Block.extract`): no scan, no compiled kernel, so
+reading starts without loading numba; other chunks (the recorder's) are split by a compiled scan and a
+topic's messages gathered and checked in one compiled pass.  It is tolerant: with
 a valid summary the chunks are read through the chunk index, so a damaged chunk costs only itself
 (the report names it and how many messages it held); a file cut short by SIGKILL (no summary) is
 scanned up to the last complete record.
@@ -749,6 +752,70 @@ def _u(buf: np.ndarray, at: np.ndarray, width: int, dtype: str) -> np.ndarray:
     return np.ascontiguousarray(buf[at[:, None] + np.arange(width)]).view(dtype).reshape(-1)
 
 
+def _const_words(layout, phase: int) -> tuple[np.ndarray, np.ndarray]:
+    """(masks, values) of the aligned 8-byte words spanning a message of the layout that starts ``phase``
+    bytes into its first word: the message matches the layout's constant bytes iff ``word & mask ==
+    value`` for every word (cached on the layout per phase)."""
+    cache = layout.__dict__.setdefault("_const_words", {})
+    words = cache.get(phase)
+    if words is None:
+        size = layout.size
+        nw = (phase + size + 7) // 8
+        const, base = np.zeros(8 * nw, bool), np.zeros(8 * nw, np.uint8)
+        const[phase:phase + size], base[phase:phase + size] = layout.const, layout._base_u8
+        masks = np.where(const, 0xFF, 0).astype(np.uint8).view("<u8")
+        words = cache[phase] = (masks, base.view("<u8") & masks)
+    return words
+
+
+#: most message records in one step of a periodic block (:func:`_periodic`)
+_MAX_PATTERN = 256
+
+
+def _periodic(buf: np.ndarray, sizes: Iterable[int] = ()) -> Block | None:
+    """The records of ``buf`` as a :class:`Block` without a scan, if they are steps of one repeating
+    pattern of message records, one per channel (what :meth:`BagWriter.write_steps` writes), else None.
+
+    The first step is parsed (its records up to the first repeated channel id); ``buf`` and each of
+    ``sizes`` (the lengths of the chunks ``buf`` joins) must be whole steps, and every step's record
+    heads (opcode, length, channel id) must equal the first step's: then the records tile ``buf``
+    exactly as a scan would split it (each head's length leads to the next head)."""
+    n = buf.shape[0]
+    pos, cols, lens, cids = 0, [], [], []
+    head = buf[:min(n, 64 << 10)].tobytes()
+    while pos < n:
+        if pos + 11 > len(head):
+            return None
+        op, L, c = struct.unpack_from("<BQH", head, pos)
+        if op != _OP_MESSAGE or L < 22 or pos + 9 + L > n:
+            return None
+        if c in cids:
+            break
+        if len(cids) == _MAX_PATTERN:
+            return None
+        cols.append(pos)
+        lens.append(L)
+        cids.append(c)
+        pos += 9 + L
+    S = pos
+    if not S or n % S or any(z % S for z in sizes):
+        return None
+    M = n // S
+    steps = buf.reshape(M, S)
+    at = (np.asarray(cols)[:, None] + np.arange(11)).ravel()
+    if M > 1 and not (steps[:, at] == steps[0, at]).all():
+        return None
+    K = len(cids)
+    cols_a = np.asarray(cols, np.int64)
+    log, pub = np.empty((M, K), np.int64), np.empty((M, K), np.int64)
+    for k, o in enumerate(cols):
+        log[:, k] = np.ndarray((M,), "<u8", buffer=buf, offset=o + 15, strides=(S,))
+        pub[:, k] = np.ndarray((M,), "<u8", buffer=buf, offset=o + 23, strides=(S,))
+    start = (np.arange(M, dtype=np.int64)[:, None] * S + (cols_a + 31)[None, :]).ravel()
+    return Block(buf, np.tile(np.asarray(cids, np.int64), M), log.ravel(), pub.ravel(), start,
+                 np.tile(np.asarray(lens, np.int64) - 22, M), (S, cols_a, cids))
+
+
 @dataclass
 class Block:
     """The messages of one chunk: ``buf`` holds its records; per message channel id, log/publish
@@ -760,6 +827,22 @@ class Block:
     publish_time: np.ndarray
     data_start: np.ndarray
     data_len: np.ndarray
+    #: (step bytes S, record offsets in a step, channel ids) when ``buf`` is steps of one repeating
+    #: pattern of message records (:func:`_periodic`): message ``k`` of step ``i`` at ``i * S + cols[k]``
+    period: tuple | None = None
+
+    def by_channel(self) -> Iterator[tuple[int, np.ndarray, int | None]]:
+        """(channel id, indices of its messages, its column in the step pattern or None) per channel."""
+        if self.period is not None:
+            _, cols, cids = self.period
+            K, M = len(cids), len(self.cid) // len(cids)
+            for k, c in enumerate(cids):
+                yield c, np.arange(k, M * K, K), k
+            return
+        if not len(self.cid):
+            return
+        for c in np.flatnonzero(np.bincount(self.cid)).tolist():
+            yield c, np.flatnonzero(self.cid == c), None
 
     def rows(self, sel: np.ndarray, size: int) -> np.ndarray | None:
         """(n, size) uint8 array of the data of messages ``sel`` (indices), None unless all are ``size`` long."""
@@ -767,12 +850,16 @@ class Block:
             return None
         return self.buf[self.data_start[sel][:, None] + np.arange(size)]
 
-    def extract(self, sel: np.ndarray, layout, names: list[str]):
+    def extract(self, sel: np.ndarray, layout, names: list[str], col: int | None = None):
         """(ok, stamps [ns], {field: values}) of messages ``sel`` straight from the chunk bytes (one
         compiled pass: layout check, float64 fields, stamp), or None if a field is not float64 or
-        the layout has no stamp (then use :meth:`rows_checked`)."""
+        the layout has no stamp (then use :meth:`rows_checked`).  ``col``: the messages are column
+        ``col`` of the block's step pattern (all of it, :meth:`by_channel`): read by strided numpy
+        views, no compiled kernel."""
         if layout.stamp_cols is None:
             return None
+        if col is not None and self.period is not None:
+            return self._extract_strided(col, layout, names)
         offs, shapes = [], []
         for f in names:
             cs = layout.columns(f)
@@ -804,6 +891,49 @@ class Block:
             vals[f] = out[:, c] if leaf else out[:, c:c + k]
             c += k
         return ok & same, stamps, vals
+
+    def _extract_strided(self, col: int, layout, names: list[str]):
+        """:meth:`extract` of column ``col`` of a periodic block: the messages are rows of stride S in
+        ``buf``, so the layout check, fields and stamps are numpy operations on strided views (the
+        same bytes as the compiled pass: the same values, bit for bit)."""
+        S, cols, _ = self.period
+        M = self.buf.shape[0] // S
+        size = layout.size
+        if M == 0 or int(self.data_len[col]) != size:
+            return None          # another length: no row matches (rows_checked says so)
+        d = int(cols[col]) + 31
+        buf = self.buf
+        # the constant bytes of every message as masked aligned 8-byte words: one gather, one compare
+        if S % 8 == 0 and buf.ctypes.data % 8 == 0:       # the steps' words, in place
+            phase = d % 8
+            masks, want = _const_words(layout, phase)
+            j = (d - phase) // 8
+            w = buf.view("<u8").reshape(M, S // 8)[:, j:j + len(masks)] & masks
+        else:                                               # the messages copied to aligned rows
+            rows = np.zeros((M, (size + 7) // 8 * 8), np.uint8)
+            rows[:, :size] = np.ndarray((M, size), np.uint8, buffer=buf, offset=d, strides=(S, 1))
+            masks, want = _const_words(layout, 0)
+            w = rows.view("<u8")
+            w &= masks
+        ok = (w == want).all(axis=1)
+
+        def view(off: int, dtype: str, k: int | None = None) -> np.ndarray:
+            shape, strides = ((M,), (S,)) if k is None else ((M, k), (S, 8))
+            return np.ndarray(shape, dtype, buffer=buf, offset=d + off, strides=strides)
+
+        vals = {}
+        for f in names:
+            cs = layout.columns(f)
+            if any(layout.dtypes[j] != np.dtype("<f8") for j in cs):
+                return None
+            o = [layout.offsets[j] for j in cs]
+            if o != list(range(o[0], o[0] + 8 * len(o), 8)):
+                return None
+            leaf = len(cs) == 1 and layout.paths[cs[0]] == tuple(f.split("."))
+            vals[f] = np.array(view(o[0], "<f8", None if leaf else len(cs)))
+        js, jn = layout.stamp_cols
+        stamps = view(layout.offsets[js], "<i4").astype(np.int64) * 1_000_000_000 + view(layout.offsets[jn], "<u4")
+        return ok, stamps, vals
 
     def rows_checked(self, sel: np.ndarray, layout) -> tuple[np.ndarray | None, np.ndarray]:
         """(rows, ok): the data of messages ``sel`` as (n, size) bytes and whether each matches
@@ -926,8 +1056,12 @@ class McapFile:
             self.channels[c.id] = (c.topic, self.schemas.get(c.schema_id, ""))
             self.channel_meta[c.id] = dict(c.metadata)
 
-    def _records_block(self, buf: np.ndarray) -> tuple[Block, str]:
-        """Split decompressed chunk records into a :class:`Block` (schema/channel records applied)."""
+    def _records_block(self, buf: np.ndarray, sizes: Iterable[int] = ()) -> tuple[Block, str]:
+        """Split decompressed chunk records into a :class:`Block` (schema/channel records applied);
+        ``sizes``: the lengths of the chunks ``buf`` joins (records never cross them)."""
+        blk = _periodic(buf, sizes)
+        if blk is not None:
+            return blk, ""
         if self.compiled:
             cap = buf.shape[0] // 9 + 1
             ops, starts, lens = np.empty(cap, np.uint8), np.empty(cap, np.int64), np.empty(cap, np.int64)
@@ -973,7 +1107,8 @@ class McapFile:
                 raws.append((ci, raw))
         if not raws:
             return None, bad
-        blk, err = self._records_block(np.frombuffer(b"".join(r for _, r in raws), dtype=np.uint8))
+        blk, err = self._records_block(np.frombuffer(b"".join(r for _, r in raws), dtype=np.uint8),
+                                       [len(r) for _, r in raws])
         if err:      # a chunk with broken record framing inside: chunk by chunk
             blocks = []
             for ci, raw in raws:
@@ -1214,9 +1349,8 @@ def iter_topics(path: str | Path, fields: dict[str, list[str]], report: ReadRepo
         cids = {c for c, (t, _) in mf.channels.items() if t in fields} if mf.summary is not None else None
         for blk in _batches(mf.blocks(report, cids), BATCH_BYTES):
             batch: dict[str, tuple[np.ndarray, dict[str, np.ndarray]]] = {}
-            for c in np.unique(blk.cid).tolist():
+            for c, sel, col in blk.by_channel():
                 topic, msg_type = mf.channels.get(c, ("", ""))
-                sel = np.flatnonzero(blk.cid == c)
                 report.messages += len(sel) if topic in fields else 0
                 report.counts[topic] = report.counts.get(topic, 0) + len(sel)
                 if topic not in fields:
@@ -1233,7 +1367,7 @@ def iter_topics(path: str | Path, fields: dict[str, list[str]], report: ReadRepo
                 lay = td.layout
                 st_parts: list[np.ndarray] = []
                 v_parts: dict[str, list[np.ndarray]] = {f: [] for f in fields[topic]}
-                ex = blk.extract(sel, lay, fields[topic])
+                ex = blk.extract(sel, lay, fields[topic], col)
                 if ex is not None:
                     ok, st_, vals = ex
                     allok = ok.all()
@@ -1328,10 +1462,13 @@ def _merge(batch: list[Block]) -> Block:
     if len(batch) == 1:
         return batch[0]
     shift = np.cumsum([0] + [b.buf.nbytes for b in batch[:-1]])
+    p = batch[0].period
+    same = p is not None and all(b.period is not None and b.period[0] == p[0] and b.period[2] == p[2]
+                                 for b in batch[1:])
     return Block(np.concatenate([b.buf for b in batch]), np.concatenate([b.cid for b in batch]),
                  np.concatenate([b.log_time for b in batch]), np.concatenate([b.publish_time for b in batch]),
                  np.concatenate([b.data_start + o for b, o in zip(batch, shift)]),
-                 np.concatenate([b.data_len for b in batch]))
+                 np.concatenate([b.data_len for b in batch]), p if same else None)
 
 
 def _frame(d: dict) -> str | None:

@@ -40,9 +40,9 @@ def _config(args):
 
 def run(args) -> int:
     from . import UsageError
-    from .simulate import fixed_mmap_threshold
+    from .simulate import tune_malloc
 
-    fixed_mmap_threshold()            # the reader's chunk arrays are freed in several threads, as simulate's
+    tune_malloc()                     # the reader's chunk arrays are freed in several threads, as simulate's
     if args.report:                   # the figures need the whole series in memory
         from ..analysis import load_run, summarize_streamed
 

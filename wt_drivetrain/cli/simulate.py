@@ -57,19 +57,25 @@ def clean_outdir(out: Path) -> list[str]:
     return removed
 
 
-def fixed_mmap_threshold(size: int = 8 << 20) -> bool:
-    """Have glibc's malloc serve blocks of ``size`` bytes and more by mmap, returned to the system when
-    freed (``mallopt(M_MMAP_THRESHOLD)``, which also stops its dynamic threshold): the per-block arrays of
-    a streamed run, allocated and freed in several threads, otherwise stay in the threads' heaps and the
-    resident memory grows with the run.  Measured by hand on a 600 s run (loaded machine, one run each):
-    peak RSS 335 MiB without, 294 MiB at 1 MiB (system CPU 3.1 s: every large array page-faulted anew),
-    301 MiB at 8 MiB (system CPU 2.1 s; 1.3 s without).  False where there is no glibc."""
+def tune_malloc(mmap_threshold: int = 32 << 20, trim_threshold: int = 64 << 20) -> bool:
+    """Fix glibc malloc's mmap threshold at ``mmap_threshold`` and its trim threshold at ``trim_threshold``
+    (``mallopt(M_MMAP_THRESHOLD / M_TRIM_THRESHOLD)``; setting them also stops the dynamic threshold).
+    The streamed runs allocate and free the same arrays every block (8 MiB chunk groups, 10 000-step
+    blocks, 60 s spectrum segments) in several threads: with blocks below the mmap threshold and freed
+    memory kept up to the trim threshold, they reuse the heaps' pages instead of having fresh ones
+    page-faulted and zeroed by the kernel every time, while the heaps stay bounded by the block sizes.
+    Measured by hand (one run each, same hour; 600 s full-rate bag): `analyze` 440k -> 56k minor page
+    faults, system CPU 2.6 -> 0.6 s, peak RSS 214 -> 311 MiB, wall 7.5 -> 6.5 s; `simulate --duration 600`
+    197k -> 52k faults, system CPU 2.0 -> 0.7 s, RSS 287 -> 301 MiB (60 s: 244 -> 284 MiB: still flat in
+    the run length).  The previous setting (mmap at 8 MiB, default trim) returned every large array
+    to the system.  False where there is no glibc."""
     import ctypes
     import ctypes.util
 
     try:
         libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
-        return bool(libc.mallopt(-3, int(size)))        # M_MMAP_THRESHOLD = -3 (malloc.h)
+        # M_MMAP_THRESHOLD = -3, M_TRIM_THRESHOLD = -1 (malloc.h)
+        return bool(libc.mallopt(-3, int(mmap_threshold))) and bool(libc.mallopt(-1, int(trim_threshold)))
     except (OSError, AttributeError):
         return False
 
@@ -86,7 +92,7 @@ def run(args) -> int:
     if args.every < 1:
         raise UsageError(f"--every {args.every}: must be >= 1")
     config = config_from_args(args)
-    fixed_mmap_threshold()
+    tune_malloc()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         sim = Simulation(config, args.duration)
