@@ -524,3 +524,60 @@ def test_periodic_reader_checks_every_record_head_and_constant_byte(tmp_path):
     assert bags._periodic(buf[:-1]) is None
     assert bags._periodic(buf, [S + 1, len(buf) - S - 1]) is None               # a chunk cut mid-step
     assert bags._periodic(buf, [S, len(buf) - S]) is not None
+
+
+def test_summary_parse_equals_the_mcap_library(tmp_path):
+    """The summary (chunk indexes parsed by struct, the rest by the library's record classes) equals the
+    mcap library's own reading: streamed bag with metadata, per-message bag with several chunks."""
+    from mcap.reader import make_reader
+
+    from wt_drivetrain.coupling.solver import McapSink
+
+    a = tmp_path / "steps.mcap"
+    _sim(0.5).run(sink=McapSink(a), keep=False)
+    b = tmp_path / "messages.mcap"
+    _write_sample(b, 300)
+    for p in (a, b):
+        bags._SUMMARY_CACHE.clear()
+        with bags.McapFile(p) as mf, open(p, "rb") as f:
+            ref = make_reader(f).get_summary()
+            got = mf.summary
+            assert mf.summary_error == "" and len(got.chunk_indexes) > 1
+            for k in ("chunk_indexes", "schemas", "channels", "statistics", "metadata_indexes",
+                      "attachment_indexes"):
+                assert getattr(got, k) == getattr(ref, k), (p.name, k)
+
+
+def test_messages_of_another_run_inside_periodic_chunks_are_flagged(tmp_path, monkeypatch):
+    """Steps of one record pattern whose joint states switch to other runs' frame_ids (same length) for
+    300 steps twice, once with bits cleared ('c' -> 'a'), once with bits set ('c' -> 'g'): the one-pass
+    check of the steps (Block.steps_match: AND and OR over the steps) fails for those batches and the
+    rows are flagged foreign, exactly, in every batch split."""
+    from wt_drivetrain import cdr
+
+    js, aw = schema.topic_name("joint_states"), schema.topic_name("aero_wrench")
+    names = ["hub", "generator"]
+
+    def layout(frame):
+        return cdr.Layout(schema.JOINT_STATE, schema.joint_state(0, names, [0, 0], [0, 0], [0, 0], frame))
+
+    wl = cdr.Layout(schema.WRENCH_STAMPED, schema.wrench_stamped(0, 0.0, 0.0, "run-c"))
+    p = tmp_path / "mixed.mcap"
+    with bags.BagWriter(p, chunk_size=2048) as w:
+        for k0, frame in ((0, "run-c"), (300, "run-a"), (600, "run-c"), (900, "run-g"), (1200, "run-c")):
+            k = np.arange(k0, k0 + 300)
+            v = np.stack([0.01 * k, 0.02 * k], axis=1)
+            w.write_steps([(js, layout(frame), {"position": v, "velocity": v, "effort": v}),
+                           (aw, wl, {"wrench.torque.x": 1e5 + k, "wrench.force.x": 2e4 + 0 * k})], k * 1_000_000)
+    with bags.McapFile(p) as mf:
+        assert all(b.period is not None for b in mf.blocks(bags.ReadReport(p)))
+    for group in (64 << 10, 8 << 20):
+        monkeypatch.setattr(bags, "GROUP_BYTES", group)
+        monkeypatch.setattr(bags, "BATCH_BYTES", group)
+        rep = bags.ReadReport(p)
+        got = bags.read_topics(p, {js: ["position"], aw: ["wrench.torque.x"]}, rep)
+        assert rep.flagged == {js: {"foreign": 600}}, group
+        keep = np.r_[0:300, 600:900, 1200:1500]
+        assert np.array_equal(got[js].stamps_ns, keep * 1_000_000)
+        assert np.array_equal(got[js].values["position"][:, 1], 0.02 * keep)
+        assert np.array_equal(got[aw].values["wrench.torque.x"], 1e5 + np.arange(1500))

@@ -768,6 +768,11 @@ def _const_words(layout, phase: int) -> tuple[np.ndarray, np.ndarray]:
     return words
 
 
+#: a message record's head (:data:`_MSG_HEAD`) as a numpy record
+_HEAD_DT = np.dtype({"names": ["op", "len", "cid", "seq", "log", "pub"],
+                     "formats": ["u1", "<u8", "<u2", "<u4", "<u8", "<u8"], "offsets": [0, 1, 9, 11, 15, 23],
+                     "itemsize": 31})
+
 #: most message records in one step of a periodic block (:func:`_periodic`)
 _MAX_PATTERN = 256
 
@@ -801,16 +806,15 @@ def _periodic(buf: np.ndarray, sizes: Iterable[int] = ()) -> Block | None:
     if not S or n % S or any(z % S for z in sizes):
         return None
     M = n // S
-    steps = buf.reshape(M, S)
-    at = (np.asarray(cols)[:, None] + np.arange(11)).ravel()
-    if M > 1 and not (steps[:, at] == steps[0, at]).all():
-        return None
     K = len(cids)
     cols_a = np.asarray(cols, np.int64)
     log, pub = np.empty((M, K), np.int64), np.empty((M, K), np.int64)
-    for k, o in enumerate(cols):
-        log[:, k] = np.ndarray((M,), "<u8", buffer=buf, offset=o + 15, strides=(S,))
-        pub[:, k] = np.ndarray((M,), "<u8", buffer=buf, offset=o + 23, strides=(S,))
+    for k, (o, L, c) in enumerate(zip(cols, lens, cids)):
+        # the record heads of column k copied compactly (one strided pass over the steps), then checked
+        head = np.array(np.ndarray((M,), "V31", buffer=buf, offset=o, strides=(S,))).view(_HEAD_DT)
+        if (head["op"] != _OP_MESSAGE).any() or (head["len"] != L).any() or (head["cid"] != c).any():
+            return None
+        log[:, k], pub[:, k] = head["log"], head["pub"]
     start = (np.arange(M, dtype=np.int64)[:, None] * S + (cols_a + 31)[None, :]).ravel()
     return Block(buf, np.tile(np.asarray(cids, np.int64), M), log.ravel(), pub.ravel(), start,
                  np.tile(np.asarray(lens, np.int64) - 22, M), (S, cols_a, cids))
@@ -850,16 +854,16 @@ class Block:
             return None
         return self.buf[self.data_start[sel][:, None] + np.arange(size)]
 
-    def extract(self, sel: np.ndarray, layout, names: list[str], col: int | None = None):
+    def extract(self, sel: np.ndarray, layout, names: list[str], col: int | None = None, checked: bool = False):
         """(ok, stamps [ns], {field: values}) of messages ``sel`` straight from the chunk bytes (one
         compiled pass: layout check, float64 fields, stamp), or None if a field is not float64 or
         the layout has no stamp (then use :meth:`rows_checked`).  ``col``: the messages are column
         ``col`` of the block's step pattern (all of it, :meth:`by_channel`): read by strided numpy
-        views, no compiled kernel."""
+        views, no compiled kernel (``checked``: :meth:`steps_match` has checked the layout)."""
         if layout.stamp_cols is None:
             return None
         if col is not None and self.period is not None:
-            return self._extract_strided(col, layout, names)
+            return self._extract_strided(col, layout, names, checked)
         offs, shapes = [], []
         for f in names:
             cs = layout.columns(f)
@@ -892,10 +896,46 @@ class Block:
             c += k
         return ok & same, stamps, vals
 
-    def _extract_strided(self, col: int, layout, names: list[str]):
+    def steps_match(self, layouts: dict, cache: dict) -> bool:
+        """True if every message of this periodic block whose channel has a layout in ``layouts``
+        ({channel id: cdr.Layout}) matches that layout's length and constant bytes, checked for all
+        channels at once: a step's bytes have the layouts' constant values in every step iff the bitwise
+        AND over the steps has all the values' 1-bits and the bitwise OR none of their 0-bits (two
+        reductions over the steps, no temporaries).  False if any does not (then :meth:`extract` checks
+        channel by channel and finds the rows).  ``cache``: the caller's dict for the step masks."""
+        S, cols, cids = self.period
+        buf = self.buf
+        if not len(self.cid):
+            return False
+        key = (S, tuple(cols.tolist()), tuple(cids), tuple((c, id(lay)) for c, lay in sorted(layouts.items())))
+        words = cache.get(key)
+        if words is None:
+            mask, want = np.zeros(S, np.uint8), np.zeros(S, np.uint8)
+            for k, c in enumerate(cids):
+                lay = layouts.get(c)
+                if lay is None:
+                    continue
+                if int(self.data_len[k]) != lay.size:
+                    return False
+                d = int(cols[k]) + 31
+                m = np.where(lay.const, 0xFF, 0).astype(np.uint8)
+                mask[d:d + lay.size] = m
+                want[d:d + lay.size] = lay._base_u8 & m
+            used = np.flatnonzero(mask)
+            a, b = (int(used[0]), int(used[-1]) + 1) if len(used) else (0, 0)
+            words = cache[key] = (a, b, mask[a:b].copy(), want[a:b].copy())
+        a, b, mask, want = words
+        if a == b:
+            return True
+        steps = buf.reshape(-1, S)[:, a:b]
+        ones, anyset = np.bitwise_and.reduce(steps, axis=0), np.bitwise_or.reduce(steps, axis=0)
+        return bool(np.array_equal(ones & want, want) and not (anyset & mask & ~want).any())
+
+    def _extract_strided(self, col: int, layout, names: list[str], checked: bool = False):
         """:meth:`extract` of column ``col`` of a periodic block: the messages are rows of stride S in
         ``buf``, so the layout check, fields and stamps are numpy operations on strided views (the
-        same bytes as the compiled pass: the same values, bit for bit)."""
+        same bytes as the compiled pass: the same values, bit for bit).  ``checked``: :meth:`steps_match`
+        said every row matches the layout."""
         S, cols, _ = self.period
         M = self.buf.shape[0] // S
         size = layout.size
@@ -904,18 +944,21 @@ class Block:
         d = int(cols[col]) + 31
         buf = self.buf
         # the constant bytes of every message as masked aligned 8-byte words: one gather, one compare
-        if S % 8 == 0 and buf.ctypes.data % 8 == 0:       # the steps' words, in place
+        if checked:
+            ok = np.ones(M, dtype=bool)
+        elif S % 8 == 0 and buf.ctypes.data % 8 == 0:       # the steps' words, in place
             phase = d % 8
             masks, want = _const_words(layout, phase)
             j = (d - phase) // 8
             w = buf.view("<u8").reshape(M, S // 8)[:, j:j + len(masks)] & masks
+            ok = (w == want).all(axis=1)
         else:                                               # the messages copied to aligned rows
             rows = np.zeros((M, (size + 7) // 8 * 8), np.uint8)
             rows[:, :size] = np.ndarray((M, size), np.uint8, buffer=buf, offset=d, strides=(S, 1))
             masks, want = _const_words(layout, 0)
             w = rows.view("<u8")
             w &= masks
-        ok = (w == want).all(axis=1)
+            ok = (w == want).all(axis=1)
 
         def view(off: int, dtype: str, k: int | None = None) -> np.ndarray:
             shape, strides = ((M,), (S,)) if k is None else ((M, k), (S, 8))
@@ -955,6 +998,63 @@ class Block:
 
 
 _SUMMARY_CACHE: dict = {}
+_TLS = threading.local()
+#: uncompressed bytes of the chunk groups :meth:`McapFile.blocks` decompresses at once (in its workers)
+GROUP_BYTES = 8 << 20
+
+
+def _summary_of(data: bytes):
+    """The ``mcap`` library's ``Summary`` of a summary section's bytes (records up to the footer): the
+    chunk indexes parsed here with ``struct`` (one per chunk: 3180 in a 600 s bag, 0.2 s through the
+    library's generic record reader, 0.01 s here), every other record by the library's record classes."""
+    import io
+
+    from mcap.data_stream import ReadDataStream
+    from mcap.summary import Summary
+
+    rec = _records()
+    out = Summary()
+    readers = {0x03: rec.Schema, 0x04: rec.Channel, 0x0A: rec.AttachmentIndex, 0x0B: rec.Statistics,
+               0x0D: rec.MetadataIndex}
+    head, q, qqqqi = struct.Struct("<BQ"), struct.Struct("<Q"), struct.Struct("<QQQQI")
+    pos, n = 0, len(data)
+    while pos < n:
+        op, L = head.unpack_from(data, pos)
+        body = pos + 9
+        end = body + L
+        if end > n:
+            raise ValueError("summary record cut short")
+        if op == _OP_CHUNK_INDEX:
+            t0, t1, start, length, m = qqqqi.unpack_from(data, body)
+            at = body + 36
+            offs = {}
+            for c, o in struct.iter_unpack("<HQ", data[at:at + m]):
+                offs[c] = o
+            at += m
+            (mil,) = q.unpack_from(data, at)
+            (cl,) = struct.unpack_from("<I", data, at + 8)
+            comp = data[at + 12:at + 12 + cl].decode()
+            csize, usize = struct.unpack_from("<QQ", data, at + 12 + cl)
+            if at + 28 + cl > end or m % 10:
+                raise ValueError("chunk index record malformed")
+            out.chunk_indexes.append(rec.ChunkIndex(
+                message_start_time=t0, message_end_time=t1, chunk_start_offset=start, chunk_length=length,
+                message_index_offsets=offs, message_index_length=mil, compression=comp,
+                compressed_size=csize, uncompressed_size=usize))
+        elif op in readers:
+            r = readers[op].read(ReadDataStream(io.BytesIO(data[body:end])))
+            if op == 0x03:
+                out.schemas[r.id] = r
+            elif op == 0x04:
+                out.channels[r.id] = r
+            elif op == 0x0A:
+                out.attachment_indexes.append(r)
+            elif op == 0x0B:
+                out.statistics = r
+            else:
+                out.metadata_indexes.append(r)
+        pos = end
+    return out
 
 
 class McapFile:
@@ -1022,19 +1122,20 @@ class McapFile:
         if not 8 <= summary_start < self.size - 37:
             self.summary_error = "footer points outside the file"
             return
-        if crc:
-            f.seek(summary_start)
-            data = f.read(self.size - 37 - summary_start)
-            got = zlib.crc32(tail[:9 + 16], zlib.crc32(data))
-            if got != crc:
-                self.summary_error = "summary CRC mismatch"
-                return
-        try:
-            f.seek(0)
-            summary = make_reader(f).get_summary()
-        except Exception as exc:  # noqa: BLE001 - any damage: fall back to scanning
-            self.summary_error = f"summary unreadable ({type(exc).__name__})"
+        f.seek(summary_start)
+        data = f.read(self.size - 37 - summary_start)
+        if crc and zlib.crc32(tail[:9 + 16], zlib.crc32(data)) != crc:
+            self.summary_error = "summary CRC mismatch"
             return
+        try:
+            summary = _summary_of(data)
+        except Exception:  # noqa: BLE001 - a layout the fast parse does not know: the mcap library's reader
+            try:
+                f.seek(0)
+                summary = make_reader(f).get_summary()
+            except Exception as exc:  # noqa: BLE001 - any damage: fall back to scanning
+                self.summary_error = f"summary unreadable ({type(exc).__name__})"
+                return
         if summary is None:
             self.summary_error = "no summary section"
             return
@@ -1133,7 +1234,10 @@ class McapFile:
             if comp == "zstd":
                 import zstandard
 
-                raw = zstandard.ZstdDecompressor().decompress(data, max_output_size=usize)
+                d = getattr(_TLS, "zstd", None)
+                if d is None:             # one decompression context per thread (not thread-safe), reused
+                    d = _TLS.zstd = zstandard.ZstdDecompressor()
+                raw = d.decompress(data, max_output_size=usize)
             elif comp == "lz4":
                 import lz4.frame
 
@@ -1170,7 +1274,7 @@ class McapFile:
             todo = [ci for ci in sorted(self.summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
                     if cids is None or not ci.message_index_offsets or set(ci.message_index_offsets) & cids]
 
-            # groups of chunks (about 8 MB of records) decompressed and split in 2 worker threads
+            # groups of chunks (GROUP_BYTES of records) decompressed and split in 2 worker threads
             # (zstd and the kernels release the GIL), at most 3 groups ahead: memory stays flat
             from concurrent.futures import ThreadPoolExecutor
 
@@ -1178,7 +1282,7 @@ class McapFile:
             for ci in todo:
                 cur.append(ci)
                 size += ci.uncompressed_size
-                if size >= (8 << 20):
+                if size >= GROUP_BYTES:
                     groups.append(cur)
                     cur, size = [], 0
             if cur:
@@ -1347,8 +1451,15 @@ def iter_topics(path: str | Path, fields: dict[str, list[str]], report: ReadRepo
     out = topics_out if topics_out is not None else {}
     with McapFile(path) as mf:
         cids = {c for c, (t, _) in mf.channels.items() if t in fields} if mf.summary is not None else None
+        step_masks: dict = {}
         for blk in _batches(mf.blocks(report, cids), BATCH_BYTES):
             batch: dict[str, tuple[np.ndarray, dict[str, np.ndarray]]] = {}
+            checked = False         # every message of the topics read matches its layout (one pass)
+            if blk.period is not None:
+                lays = {c: out[mf.channels[c][0]].layout for c in blk.period[2]
+                        if mf.channels.get(c, ("", ""))[0] in out}
+                if len(lays) == sum(mf.channels.get(c, ("", ""))[0] in fields for c in blk.period[2]):
+                    checked = blk.steps_match(lays, step_masks)
             for c, sel, col in blk.by_channel():
                 topic, msg_type = mf.channels.get(c, ("", ""))
                 report.messages += len(sel) if topic in fields else 0
@@ -1367,7 +1478,7 @@ def iter_topics(path: str | Path, fields: dict[str, list[str]], report: ReadRepo
                 lay = td.layout
                 st_parts: list[np.ndarray] = []
                 v_parts: dict[str, list[np.ndarray]] = {f: [] for f in fields[topic]}
-                ex = blk.extract(sel, lay, fields[topic], col)
+                ex = blk.extract(sel, lay, fields[topic], col, checked)
                 if ex is not None:
                     ok, st_, vals = ex
                     allok = ok.all()
