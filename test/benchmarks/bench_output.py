@@ -79,22 +79,33 @@ def run() -> list[dict]:
     with tempfile.TemporaryDirectory(prefix="wt_bench_out_") as d:
         d = Path(d)
         _simulate(2.0, d / "warm")                      # numba cache, surface cache
-        w2, r2, c2 = _simulate(2.0, d / "s2")
+        # best of 2 (of 3 for analyze): the host's other tenants make single runs vary by up to 2x; the
+        # fastest run is the program's own cost (every run is listed in the note)
+        s2 = [_simulate(2.0, d / "s2") for _ in range(2)]
         w60, r60, _ = _simulate(60.0, d / "s60")
-        w600, r600, c600 = _simulate(600.0, d / "s600")
+        s600 = [_simulate(600.0, d / "s600") for _ in range(2)]
+        w2, r2, c2 = min(s2)
+        w600, r600, c600 = min(s600)
+        r600 = max(r for _, r, _ in s600)
         bag = d / "s600" / "run.mcap"
         size = bag.stat().st_size
         rtf = (600 - 2) / (w600 - w2)
         rows.append({"name": "simulate --out, 600 s full rate, every topic, end to end", "value": rtf,
                      "unit": "x real time", "note": f"target >= 100x: (600 - 2) / (wall(600 s) {w600:.2f} s - "
-                                                    f"wall(2 s) {w2:.2f} s); bag {size / 2**20:.0f} MiB zstd; "
+                                                    f"wall(2 s) {w2:.2f} s), best of 2 (600 s: "
+                                                    f"{', '.join(f'{w:.2f}' for w, _, _ in s600)} s; 2 s: "
+                                                    f"{', '.join(f'{w:.2f}' for w, _, _ in s2)} s); bag "
+                                                    f"{size / 2**20:.0f} MiB zstd; "
                                                     f"CPU(600 s) - CPU(2 s) {c600 - c2:.2f} s on 2 cores"})
         rows.append({"name": "simulate --out peak RSS, 60 s / 600 s", "value": r600, "unit": "MiB",
                      "note": f"target <= 600 MiB, flat: 60 s {r60:.0f} MiB, 600 s {r600:.0f} MiB, 2 s {r2:.0f} MiB"})
-        wa, ra, ca = _timed([CLI, "analyze", str(bag), "--json"])
+        an = [_timed([CLI, "analyze", str(bag), "--json"]) for _ in range(3)]
+        wa, _, ca = min(an)
+        ra = max(r for _, r, _ in an)
         rows.append({"name": "analyze of the 600 s bag", "value": 600.0 / wa, "unit": "simulated s per wall s",
-                     "note": f"target >= 100; {wa:.2f} s wall (process start and summary included), "
-                             f"peak RSS {ra:.0f} MiB (target <= 600 MiB), CPU {ca:.2f} s"})
+                     "note": f"target >= 100; {wa:.2f} s wall, best of 3 ({', '.join(f'{w:.2f}' for w, _, _ in an)} s; "
+                             f"process start and summary included), peak RSS {ra:.0f} MiB (target <= 600 MiB), "
+                             f"CPU {ca:.2f} s (its coupled-modes helper process included)"})
         wi, _, _ = _timed([CLI, "info", str(bag), "--quick"])
         rows.append({"name": "info --quick of the 600 s bag (summary only)", "value": wi, "unit": "s", "note": ""})
         disk = _disk_write(d / "disk.bin", size)
