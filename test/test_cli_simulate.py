@@ -31,6 +31,9 @@ def test_simulate_then_analyze_and_report(tmp_path):
     # analysing the written bag gives the same load statistics as the in-memory summary
     assert a["loads"]["lss"]["mean"] == pytest.approx(lss["mean"], rel=1e-12)
     assert "mode 2" in a["reference_frequencies_hz"]  # config embedded in the bag
+    # the output directory names its bag, as a rosbag2 directory does (one .mcap in it)
+    assert json.loads(cli("analyze", tmp_path, "--json", check=True).stdout) == a
+    assert cli("info", tmp_path, "--quick", check=True).stdout.startswith(f"file:      {tmp_path / 'run.mcap'}")
     r = cli("report", tmp_path / "run.mcap", "--out", tmp_path / "rep", check=True)
     html = (tmp_path / "rep" / "report.html").read_text()
     assert "data:image/png;base64," in html and "Natural frequencies" in html and "16.8" in html

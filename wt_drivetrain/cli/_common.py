@@ -194,6 +194,17 @@ def check_args(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Non
         for path in (value if isinstance(value, (list, tuple)) else [value]):
             path = Path(path)
             label = _flag(parser, dest)
+            if path.is_dir() and what == "MCAP file":
+                # a bag directory (rosbag2's layout: metadata.yaml beside the .mcap; simulate --out's run.mcap)
+                found = sorted(path.glob("*.mcap"))
+                if len(found) != 1:
+                    raise UsageError(f"{label} {path}: is a directory with {len(found) or 'no'} MCAP file"
+                                     f"{'s' if len(found) != 1 else ''}"
+                                     + (f" ({', '.join(p.name for p in found[:5])}{', ...' if len(found) > 5 else ''}:"
+                                        " give one of them)" if found else
+                                        " (expected an MCAP file, or a bag directory holding one)"))
+                setattr(args, dest, type(value)(found[0]))
+                continue
             if path.is_dir():
                 raise UsageError(f"{label} {path}: is a directory, expected {_ARTICLE.get(what, 'a')} {what}")
             if not path.exists():

@@ -12,7 +12,7 @@ def register(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("analyze", help="analyse a run (MCAP from simulate or a recorded bag)",
                        description="Spectra (Fig. 7 style), peaks matched to modal/excitation frequencies, "
                                    "shaft torques, DAF and DEL of an MCAP run.")
-    p.add_argument("bag", type=Path, help="MCAP file")
+    p.add_argument("bag", type=Path, help="MCAP file, or a bag directory holding one (rosbag2's layout, simulate --out)")
     p.add_argument("--config", type=Path, nargs="+", default=None,
                    help="parameter file(s) of the run, to label peaks with modal/excitation frequencies "
                         "(default: the config embedded in the bag by `simulate`, if any)")

@@ -6,7 +6,7 @@ import argparse
 
 def register(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("info", help="topics, types, counts and duration of an MCAP bag")
-    p.add_argument("bag", help="MCAP file")
+    p.add_argument("bag", help="MCAP file, or a bag directory holding one (rosbag2's layout, simulate --out)")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.add_argument("--quick", action="store_true",
                    help="the summary only: do not read the chunks to check them for damage")

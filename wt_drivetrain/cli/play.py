@@ -8,7 +8,7 @@ def register(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("play", help="republish a recorded bag with its original timing and /clock",
                        description="Runs player_node: messages in sim-time order, wall time scaled by "
                                    "1/--rate, /clock from the bag (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).")
-    p.add_argument("bag", help="MCAP file")
+    p.add_argument("bag", help="MCAP file, or a bag directory holding one (rosbag2's layout, simulate --out)")
     p.add_argument("--rate", type=float, default=1.0, help="playback speed factor (2 = twice as fast)")
     p.add_argument("--loop", action="store_true", help="play again and again until Ctrl-C")
     p.add_argument("--topics", nargs="+", default=None, help="only these topics (and /clock)")
