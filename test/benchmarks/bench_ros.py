@@ -121,7 +121,7 @@ def param_latency(duration: float = 5.0) -> dict:
         box: dict = {}
         th = threading.Thread(target=lambda: box.setdefault("res", launcher.run()))
         th.start()
-        lat, missed = [], 0
+        lat, missed, overtaken = [], 0, 0
         try:
             client = None
             while th.is_alive():
@@ -137,9 +137,15 @@ def param_latency(duration: float = 5.0) -> dict:
                     client.wait_for_services(timeout_sec=30.0)
                 t0 = time.perf_counter()
                 fut = client.get_parameters(["simulation.step", "mode"])
-                ex.spin_until_future_complete(fut, timeout_sec=5.0)
+                ended = None            # s into the wait at which the run ended (its nodes exit)
+                while not fut.done() and time.perf_counter() - t0 < 5.0:
+                    ex.spin_until_future_complete(fut, timeout_sec=0.1)
+                    if ended is None and (any("RUN-SUMMARY" in l for l in dtn.lines) or not th.is_alive()):
+                        ended = time.perf_counter() - t0
                 if fut.done():
                     lat.append(time.perf_counter() - t0)
+                elif ended is not None and ended < 1.0:
+                    overtaken += 1      # sent within 1 s of the run's end: its answer never came, no miss
                 else:
                     missed += 1
         finally:
@@ -154,7 +160,7 @@ def param_latency(duration: float = 5.0) -> dict:
         raise RuntimeError("fewer than two parameter requests answered mid-run")
     first, rest = lat[0], sorted(lat[1:])
     return {"median": rest[len(rest) // 2], "max": max(lat), "max_rest": rest[-1], "first": first,
-            "n": len(lat), "missed": missed}
+            "n": len(lat), "missed": missed, "overtaken": overtaken}
 
 
 def orphan_exit() -> dict:
@@ -281,7 +287,7 @@ def run() -> list[dict]:
         {"name": "parameter answer mid-run (get_parameters to aero_node), worst", "value": pl["max"] * 1e3,
          "unit": "ms", "note": f"{pl['n']} requests back to back during a recorded 5 s lockstep run: first "
                               f"{pl['first'] * 1e3:.0f} ms, then median {pl['median'] * 1e3:.1f} ms, worst "
-                              f"{pl['max_rest'] * 1e3:.0f} ms; {pl['missed']} unanswered within 5 s; "
+                              f"{pl['max_rest'] * 1e3:.0f} ms; {pl['missed']} unanswered within 5 s ({pl['overtaken']} more sent within 1 s of the run's end); "
                               f"target <= 1000 ms"},
         {"name": "orphans: launcher SIGKILLed mid-run -> last node process gone", "value": orphan["slowest"],
          "unit": "s", "note": f"recorded 600 s run killed after its first 200 kB of bag; each node: "
