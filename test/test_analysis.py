@@ -457,3 +457,19 @@ def test_coupled_prefetch_helper_dies_with_its_parent(tmp_path):
     finally:
         proc.kill()
         proc.wait()
+
+
+def test_coupled_prefetch_that_does_not_answer_in_time_is_killed_and_result_is_none(monkeypatch):
+    """A helper that has not answered within TIMEOUT_S is killed and reaped; result() is None, so the
+    caller computes in-process (no hang on a stuck helper)."""
+    import signal
+
+    cfg = _generating_config()
+    pre = analysis.CoupledPrefetch(cfg)
+    pid = pre.pid
+    import os
+
+    os.kill(pid, signal.SIGSTOP)                       # a stuck helper
+    monkeypatch.setattr(analysis.CoupledPrefetch, "TIMEOUT_S", 0.5)
+    assert pre.result(None) is None
+    assert pre.pid is None and _gone(pid)

@@ -839,10 +839,16 @@ class CoupledPrefetch:
         os.close(from_child)
         self.pid = pid
 
+    #: seconds :meth:`result` waits for the helper's answer before computing in-process instead
+    TIMEOUT_S = 120.0
+
     def result(self, wind: float | None):
-        """The helper's :func:`coupled_modes` ``(config, wind)``, or None (no helper, or it failed)."""
+        """The helper's :func:`coupled_modes` ``(config, wind)``, or None (no helper, it failed, or no
+        answer within :attr:`TIMEOUT_S`)."""
         import os
         import pickle
+        import select
+        import time
 
         if self.pid is None:
             return None
@@ -852,7 +858,11 @@ class CoupledPrefetch:
             os.close(self._w)
             self._w = None
             chunks = []
+            end = time.monotonic() + self.TIMEOUT_S
             while True:
+                if not select.select([self._r], [], [], max(0.0, end - time.monotonic()))[0]:
+                    chunks = []             # no answer in time: the caller computes in-process
+                    break
                 b = os.read(self._r, 1 << 16)
                 if not b:
                     break

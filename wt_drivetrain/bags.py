@@ -811,10 +811,10 @@ def _periodic(buf: np.ndarray, sizes: Iterable[int] = ()) -> Block | None:
     log, pub = np.empty((M, K), np.int64), np.empty((M, K), np.int64)
     for k, (o, L, c) in enumerate(zip(cols, lens, cids)):
         # the record heads of column k copied compactly (one strided pass over the steps), then checked
-        head = np.array(np.ndarray((M,), "V31", buffer=buf, offset=o, strides=(S,))).view(_HEAD_DT)
-        if (head["op"] != _OP_MESSAGE).any() or (head["len"] != L).any() or (head["cid"] != c).any():
+        heads = np.array(np.ndarray((M,), "V31", buffer=buf, offset=o, strides=(S,))).view(_HEAD_DT)
+        if (heads["op"] != _OP_MESSAGE).any() or (heads["len"] != L).any() or (heads["cid"] != c).any():
             return None
-        log[:, k], pub[:, k] = head["log"], head["pub"]
+        log[:, k], pub[:, k] = heads["log"], heads["pub"]
     start = (np.arange(M, dtype=np.int64)[:, None] * S + (cols_a + 31)[None, :]).ravel()
     return Block(buf, np.tile(np.asarray(cids, np.int64), M), log.ravel(), pub.ravel(), start,
                  np.tile(np.asarray(lens, np.int64) - 22, M), (S, cols_a, cids))
@@ -943,7 +943,7 @@ class Block:
             return None          # another length: no row matches (rows_checked says so)
         d = int(cols[col]) + 31
         buf = self.buf
-        # the constant bytes of every message as masked aligned 8-byte words: one gather, one compare
+        # the constant bytes of every message as masked aligned 8-byte words, compared row by row
         if checked:
             ok = np.ones(M, dtype=bool)
         elif S % 8 == 0 and buf.ctypes.data % 8 == 0:       # the steps' words, in place
