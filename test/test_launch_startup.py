@@ -220,3 +220,38 @@ def test_forked_zygote_handle_reads_both_pipes_times_out_and_resumes():
     out, err = h.communicate(timeout=60)
     assert (out, err, h.returncode) == ("first\nsecond\n", "trouble\n", 3)
     h.kill()                                       # already reaped: nothing to signal
+
+
+def test_a_run_that_never_reaches_its_first_step_is_stopped_naming_what_it_waits_for(monkeypatch):
+    """The supervisor gives up START_TIMEOUT_S after the release when the drivetrain has not stepped (a node
+    stuck before its first step, e.g. in DDS start-up: seen once, a stale Fast DDS shared-memory port),
+    naming what the drivetrain waits for and the nodes that never printed; a run that started is left alone."""
+    import types
+
+    def fake(first_step: bool):
+        dt = launcher.NodeProcess("drivetrain_node", [], lines=[
+            "[INFO] [1.0] [wt.drivetrain_node]: waiting: /wt/drivetrain/joint_states has 2/3 readers "
+            "(waiting for recorder_node)"])
+        if first_step:
+            dt.marks["first_step"] = time.monotonic()
+        nodes = [launcher.NodeProcess("recorder_node", []), launcher.NodeProcess("aero_node", [], lines=["x"]), dt]
+        return types.SimpleNamespace(nodes=nodes, _drivetrain=dt, _poll=lambda: None, _stop_signal=None,
+                                     external=None, external_expected=False, timeout=10.0, START_TIMEOUT_S=0.3,
+                                     describe_code=str)
+
+    t0 = time.monotonic()
+    ok, message = launcher.Launcher._supervise(fake(False))
+    assert not ok and time.monotonic() - t0 < 5
+    assert message.startswith("the run did not start within 0.3 s: drivetrain_node is waiting for "
+                              "/wt/drivetrain/joint_states has 2/3 readers (waiting for recorder_node)")
+    assert message.endswith("no output yet from recorder_node (stuck before its ROS node started?)")
+    started = fake(True)                              # stepping: runs past the start deadline, then ends
+    end = time.monotonic() + 1.0
+
+    def poll():
+        if time.monotonic() > end:
+            for n in started.nodes:
+                n.code = 0
+
+    started._poll = poll
+    assert launcher.Launcher._supervise(started) == (True, "all nodes finished")

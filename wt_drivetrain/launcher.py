@@ -1213,8 +1213,14 @@ class Launcher:
                 return str(code)
         return str(code)
 
+    #: wall seconds from the nodes' release to the drivetrain's first step before the run is stopped as
+    #: never started (a node stuck before its first step, e.g. in the DDS layer; a healthy start takes
+    #: 2-10 s, and the external controller has its own ``timeout``)
+    START_TIMEOUT_S = 60.0
+
     def _supervise(self) -> tuple[bool, str]:
         first_done: float | None = None
+        released = time.monotonic()
         while True:
             time.sleep(0.01)
             self._poll()
@@ -1243,6 +1249,16 @@ class Launcher:
                             "--controller-command CMD)")
                 return False, (f"{who} did not subscribe to {self._missing_topic} within {self.timeout:g} s: "
                                f"the drivetrain waits for it (every other reader is there)")
+            dtn = self._drivetrain
+            if dtn is not None and "first_step" not in dtn.marks and not done \
+                    and time.monotonic() - released > self.START_TIMEOUT_S:
+                waiting = next((l.split("waiting: ", 1)[1].strip() for l in reversed(dtn.lines[-50:])
+                                if "waiting: " in l), "")
+                silent = [n.name for n in self.nodes if not n.lines]
+                return False, (f"the run did not start within {self.START_TIMEOUT_S:g} s"
+                               + (f": {dtn.name} is waiting for {waiting}" if waiting else "")
+                               + (f"; no output yet from {', '.join(silent)} (stuck before its ROS node started?)"
+                                  if silent else ""))
             if done and first_done is None:
                 first_done = time.monotonic()
             if first_done is not None and time.monotonic() - first_done > self.timeout + 5.0:
