@@ -223,9 +223,10 @@ def test_forked_zygote_handle_reads_both_pipes_times_out_and_resumes():
 
 
 def test_a_run_that_never_reaches_its_first_step_is_stopped_naming_what_it_waits_for(monkeypatch):
-    """The supervisor gives up START_TIMEOUT_S after the release when the drivetrain has not stepped (a node
-    stuck before its first step, e.g. in DDS start-up: seen once, a stale Fast DDS shared-memory port),
-    naming what the drivetrain waits for and the nodes that never printed; a run that started is left alone."""
+    """The supervisor gives up START_TIMEOUT_S (at least 2 x --timeout) after the release when the drivetrain
+    has not stepped (a node stuck before its first step, e.g. in DDS start-up: seen once, a stale Fast DDS
+    shared-memory port), naming what the drivetrain waits for and the nodes that never printed; a run that
+    started is left alone."""
     import types
 
     def fake(first_step: bool):
@@ -236,7 +237,7 @@ def test_a_run_that_never_reaches_its_first_step_is_stopped_naming_what_it_waits
             dt.marks["first_step"] = time.monotonic()
         nodes = [launcher.NodeProcess("recorder_node", []), launcher.NodeProcess("aero_node", [], lines=["x"]), dt]
         return types.SimpleNamespace(nodes=nodes, _drivetrain=dt, _poll=lambda: None, _stop_signal=None,
-                                     external=None, external_expected=False, timeout=10.0, START_TIMEOUT_S=0.3,
+                                     external=None, external_expected=False, timeout=0.1, START_TIMEOUT_S=0.3,
                                      describe_code=str)
 
     t0 = time.monotonic()

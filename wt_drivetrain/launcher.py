@@ -1215,7 +1215,7 @@ class Launcher:
 
     #: wall seconds from the nodes' release to the drivetrain's first step before the run is stopped as
     #: never started (a node stuck before its first step, e.g. in the DDS layer; a healthy start takes
-    #: 2-10 s, and the external controller has its own ``timeout``)
+    #: 2-10 s); at least twice ``timeout``, so an external controller keeps its own ``timeout`` to appear
     START_TIMEOUT_S = 60.0
 
     def _supervise(self) -> tuple[bool, str]:
@@ -1250,12 +1250,13 @@ class Launcher:
                 return False, (f"{who} did not subscribe to {self._missing_topic} within {self.timeout:g} s: "
                                f"the drivetrain waits for it (every other reader is there)")
             dtn = self._drivetrain
+            start_limit = max(self.START_TIMEOUT_S, 2.0 * self.timeout)
             if dtn is not None and "first_step" not in dtn.marks and not done \
-                    and time.monotonic() - released > self.START_TIMEOUT_S:
+                    and time.monotonic() - released > start_limit:
                 waiting = next((l.split("waiting: ", 1)[1].strip() for l in reversed(dtn.lines[-50:])
                                 if "waiting: " in l), "")
                 silent = [n.name for n in self.nodes if not n.lines]
-                return False, (f"the run did not start within {self.START_TIMEOUT_S:g} s"
+                return False, (f"the run did not start within {start_limit:g} s"
                                + (f": {dtn.name} is waiting for {waiting}" if waiting else "")
                                + (f"; no output yet from {', '.join(silent)} (stuck before its ROS node started?)"
                                   if silent else ""))
