@@ -256,3 +256,19 @@ def test_a_run_that_never_reaches_its_first_step_is_stopped_naming_what_it_waits
 
     started._poll = poll
     assert launcher.Launcher._supervise(started) == (True, "all nodes finished")
+
+
+def test_stale_fast_dds_port_files_are_removed_and_nothing_else(tmp_path):
+    """Only zero-length fastrtps_port<N> files older than STALE_SHM_AGE_S go (a dead creator's: they hang
+    every later participant drawing that port); live, fresh, lock and foreign files stay."""
+    now = time.time()
+    old = now - launcher.STALE_SHM_AGE_S - 5
+    files = {"fastrtps_port7004": (b"", old), "fastrtps_port7005": (b"", now), "fastrtps_port7006": (b"x", old),
+             "fastrtps_port7007_el": (b"", old), "sem.fastrtps_port7004_mutex": (b"", old),
+             "fastrtps_5a1f2e_el": (b"", old), "other_port7008": (b"", old)}
+    for name, (data, t) in files.items():
+        (tmp_path / name).write_bytes(data)
+        os.utime(tmp_path / name, (t, t))
+    assert launcher.remove_stale_shm_ports(tmp_path, now) == ["fastrtps_port7004"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(set(files) - {"fastrtps_port7004"})
+    assert launcher.remove_stale_shm_ports(tmp_path / "missing", now) == []

@@ -744,6 +744,42 @@ FASTDDS_PROFILE_VARS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFI
 FASTDDS_PROFILE_FILES = ("DEFAULT_FASTRTPS_PROFILES.xml", "DEFAULT_FASTDDS_PROFILES.xml")
 
 
+#: age [s] past which a zero-length Fast DDS shared-memory port file is a dead creator's (see below)
+STALE_SHM_AGE_S = 10.0
+
+
+def remove_stale_shm_ports(directory: str | Path = "/dev/shm", now: float | None = None) -> list[str]:
+    """Remove the zero-length Fast DDS shared-memory port files (``fastrtps_port<N>``) older than
+    :data:`STALE_SHM_AGE_S` in ``directory``; returns their names.
+
+    Fast DDS creates a port's file and sizes it at once (boost.interprocess ``open_or_create``); a file
+    still empty seconds later belongs to a process killed in between, and every later participant that
+    draws that port waits forever for it to be initialised (seen in this project's CI: a recorder stuck
+    at start-up; eProsima/Fast-DDS issues 1144, 2051). Removing only such files is the part of
+    ``fastdds shm clean`` (not in the PyPI wheels) that this failure needs; files in use are never empty."""
+    import stat
+
+    now = time.time() if now is None else now
+    removed = []
+    try:
+        entries = os.scandir(directory)
+    except OSError:
+        return removed
+    with entries:
+        for e in entries:
+            name = e.name
+            if not name.startswith("fastrtps_port") or not name[13:].isdigit():
+                continue
+            try:
+                st = e.stat(follow_symlinks=False)
+                if stat.S_ISREG(st.st_mode) and st.st_size == 0 and now - st.st_mtime > STALE_SHM_AGE_S:
+                    os.unlink(e.path)
+                    removed.append(name)
+            except OSError:         # another user's file, or gone meanwhile
+                continue
+    return removed
+
+
 def discovery_profile(env: dict[str, str], directory: Path) -> Path | None:
     """Write :data:`FASTDDS_PROFILE` into ``directory`` and point ``env`` at it when the RMW is Fast DDS
     (``RMW_IMPLEMENTATION`` unset or rmw_fastrtps_*) and the user has no profile of their own (none of
@@ -1126,6 +1162,10 @@ class Launcher:
         """Spawn every node (gated) and the graph probe at once; go, or refuse; then the external controller."""
         self.isolation = ""
         self.probe_found: dict = {}
+        stale = remove_stale_shm_ports()
+        if stale:
+            self._say(f"removed {len(stale)} stale Fast DDS shared-memory port file(s) of dead processes "
+                      f"({', '.join(stale[:3])}{', ...' if len(stale) > 3 else ''}): they hang new participants")
         if self.check_graph:
             self._probe = self._start_probe(self.env["ROS_DOMAIN_ID"])
         zygote = self._start_zygote() if zygote_enabled(self.node_env) else None
