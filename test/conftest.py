@@ -65,6 +65,11 @@ atexit.register(_release_leases)
 
 @pytest.fixture
 def ros_env() -> dict[str, str]:
+    from wt_drivetrain.launcher import remove_stale_shm_ports
+
+    # a node SIGKILLed during its DDS start-up (several tests do that) can leave a Fast DDS port file that
+    # hangs the next participant drawing that port; the launcher removes them too, not every test uses it
+    remove_stale_shm_ports()
     env = dict(os.environ)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["ROS_DOMAIN_ID"] = str(next_domain_id())
