@@ -752,19 +752,17 @@ def _u(buf: np.ndarray, at: np.ndarray, width: int, dtype: str) -> np.ndarray:
     return np.ascontiguousarray(buf[at[:, None] + np.arange(width)]).view(dtype).reshape(-1)
 
 
-def _const_words(layout, phase: int) -> tuple[np.ndarray, np.ndarray]:
-    """(masks, values) of the aligned 8-byte words spanning a message of the layout that starts ``phase``
-    bytes into its first word: the message matches the layout's constant bytes iff ``word & mask ==
-    value`` for every word (cached on the layout per phase)."""
-    cache = layout.__dict__.setdefault("_const_words", {})
-    words = cache.get(phase)
+def _const_words(layout) -> tuple[np.ndarray, np.ndarray]:
+    """(masks, values) of the 8-byte words of a message of the layout (zero-padded to whole words): the
+    message matches the layout's constant bytes iff ``word & mask == value`` for every word (cached)."""
+    words = getattr(layout, "_const_words", None)
     if words is None:
         size = layout.size
-        nw = (phase + size + 7) // 8
+        nw = (size + 7) // 8
         const, base = np.zeros(8 * nw, bool), np.zeros(8 * nw, np.uint8)
-        const[phase:phase + size], base[phase:phase + size] = layout.const, layout._base_u8
+        const[:size], base[:size] = layout.const, layout._base_u8
         masks = np.where(const, 0xFF, 0).astype(np.uint8).view("<u8")
-        words = cache[phase] = (masks, base.view("<u8") & masks)
+        words = layout._const_words = (masks, base.view("<u8") & masks)
     return words
 
 
@@ -908,8 +906,8 @@ class Block:
         if not len(self.cid):
             return False
         key = (S, tuple(cols.tolist()), tuple(cids), tuple((c, id(lay)) for c, lay in sorted(layouts.items())))
-        words = cache.get(key)
-        if words is None:
+        masks = cache.get(key)
+        if masks is None:
             mask, want = np.zeros(S, np.uint8), np.zeros(S, np.uint8)
             for k, c in enumerate(cids):
                 lay = layouts.get(c)
@@ -923,8 +921,8 @@ class Block:
                 want[d:d + lay.size] = lay._base_u8 & m
             used = np.flatnonzero(mask)
             a, b = (int(used[0]), int(used[-1]) + 1) if len(used) else (0, 0)
-            words = cache[key] = (a, b, mask[a:b].copy(), want[a:b].copy())
-        a, b, mask, want = words
+            masks = cache[key] = (a, b, mask[a:b].copy(), want[a:b].copy())
+        a, b, mask, want = masks
         if a == b:
             return True
         steps = buf.reshape(-1, S)[:, a:b]
@@ -943,19 +941,12 @@ class Block:
             return None          # another length: no row matches (rows_checked says so)
         d = int(cols[col]) + 31
         buf = self.buf
-        # the constant bytes of every message as masked aligned 8-byte words, compared row by row
         if checked:
             ok = np.ones(M, dtype=bool)
-        elif S % 8 == 0 and buf.ctypes.data % 8 == 0:       # the steps' words, in place
-            phase = d % 8
-            masks, want = _const_words(layout, phase)
-            j = (d - phase) // 8
-            w = buf.view("<u8").reshape(M, S // 8)[:, j:j + len(masks)] & masks
-            ok = (w == want).all(axis=1)
-        else:                                               # the messages copied to aligned rows
-            rows = np.zeros((M, (size + 7) // 8 * 8), np.uint8)
+        else:       # row by row (a batch steps_match did not pass): the messages copied to aligned rows,
+            rows = np.zeros((M, (size + 7) // 8 * 8), np.uint8)     # their constant bytes as masked words
             rows[:, :size] = np.ndarray((M, size), np.uint8, buffer=buf, offset=d, strides=(S, 1))
-            masks, want = _const_words(layout, 0)
+            masks, want = _const_words(layout)
             w = rows.view("<u8")
             w &= masks
             ok = (w == want).all(axis=1)
